@@ -1,0 +1,524 @@
+"""DCPU: Dual Conservative Policy Update (Zhang), a model-based off-policy algorithm for SB3."""
+
+from collections.abc import Callable
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
+from torch import nn
+
+from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
+from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
+from sb3_dcpu.inner.sac import ConstrainedSAC
+from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
+from sb3_dcpu.rollouts import ModelBuffer, RewardFn, RolloutLength, branched_rollouts, concat_samples, rollout_length_at
+from sb3_dcpu.trust_regions import TrustRegionSpec, make_trust_region
+
+SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
+
+
+class DCPU(OffPolicyAlgorithm):
+    """
+    Dual Conservative Policy Update (DCPU), Dyna style with SAC as the inner optimizer.
+
+    Every ``train_freq`` real steps (one *iteration*) DCPU
+
+    1. refits the dynamics ensemble on the real data (every ``model_train_freq`` steps),
+    2. freezes the executed policy pi_{t-1},
+    3. **locally greedy update** (paper eq. 8): starts q from pi_{t-1} and takes
+       ``gradient_steps`` SAC steps under the *mean model* with
+       ``KL(q || pi_{t-1}) <= eta1`` as a Lagrangian,
+    4. **conservative exploration update** (eq. 9): starts pi from q_t and takes
+       ``gradient_steps`` SAC steps on rollouts whose every transition comes from a random
+       elite member (the ensemble expectation), with ``KL(pi || q_t) <= eta2``,
+    5. executes pi_t for the next iteration.
+
+    Each SAC batch mixes ``real_ratio`` real transitions with model transitions from
+    branched ``rollout_length``-step rollouts started at real states.
+
+    Paper: Shenao Zhang, "Dual Conservative Policy Update for Efficient Model-Based
+    Reinforcement Learning".
+
+    :param policy: The policy model to use (``"MlpPolicy"`` or a :class:`DCPUPolicy` subclass).
+    :param env: The environment to learn from (if registered in Gymnasium, can be str).
+    :param learning_rate: Learning rate of the actors, critics and entropy coefficients
+        (a float or a schedule of the progress remaining).
+    :param buffer_size: Size of the real replay buffer.
+    :param learning_starts: Real steps of uniformly random actions before learning starts.
+    :param batch_size: Minibatch size of each SAC update.
+    :param tau: Polyak coefficient of the target critics.
+    :param gamma: Discount factor.
+    :param train_freq: Length of one DCPU iteration: the policy update runs every
+        ``train_freq`` steps (or ``(n, "episode")``).
+    :param gradient_steps: SAC updates of *each* of the two procedures per iteration
+        (``-1``: as many as real steps were collected).
+    :param action_noise: Optional action noise added during real data collection.
+    :param replay_buffer_class: Real replay buffer class (``None``: SB3's ``ReplayBuffer``).
+    :param replay_buffer_kwargs: Keyword arguments of the replay buffer.
+    :param ent_coef: Entropy coefficient of both SAC procedures (``"auto"`` to learn it,
+        ``"auto_0.1"`` to learn it from 0.1, or a float).
+    :param target_entropy: Target entropy when learning it (``"auto"``: ``-dim(A)``).
+    :param eta1: Trust region of the locally greedy update, ``KL(q || pi_{t-1}) <= eta1``:
+        a float, ``"adaptive"``, ``"lin_<start>_<end>"``, a callable of the progress
+        remaining, a :class:`~sb3_dcpu.trust_regions.TrustRegion`, or ``None`` (no constraint).
+    :param eta2: Trust region of the conservative exploration update,
+        ``KL(pi || q_t) <= eta2``; same forms as ``eta1``. ``"adaptive"`` is Corollary 1's
+        ``eta2 = eta2_alpha * omega`` with omega the ensemble disagreement along the policy's
+        model rollouts.
+    :param eta2_alpha: Coefficient alpha of the adaptive threshold.
+    :param dual_learning_rate: Adam learning rate of the (log) dual variables.
+    :param ensemble_size: Number of dynamics members E.
+    :param num_elites: Members used in rollouts, the best on the holdout (``None``: all).
+    :param model_hidden_sizes: Hidden widths of each member (paper: five layers of 200).
+    :param model_type: ``"deterministic"`` (the paper's) or ``"probabilistic"`` (PETS style).
+    :param model_learning_rate: Adam learning rate of the ensemble.
+    :param model_weight_decay: L2 penalty of the ensemble.
+    :param model_batch_size: Minibatch size per member when fitting the ensemble.
+    :param model_max_epochs: Maximum epochs per fit; ``None`` trains until the holdout loss
+        stops improving (MBPO's rule). A fixed small number (the authors' code trains 20)
+        leaves the model underfitted while data is scarce.
+    :param model_patience: Epochs without a 1% holdout improvement before early stopping.
+    :param model_holdout_ratio: Fraction of the real data held out for early stopping
+        and elite selection.
+    :param model_bootstrap: Bootstrap each member's data (else each member sees all data
+        in its own order).
+    :param model_train_freq: Real steps between two fits of the ensemble.
+    :param rollout_batch_size: Model rollouts started per procedure and iteration.
+    :param rollout_length: Model rollout length: an int, or MBPO's linear schedule
+        ``(start_step, end_step, min_length, max_length)`` over real steps.
+    :param model_buffer_iterations: Iterations of model rollouts each model buffer retains.
+    :param real_ratio: Fraction of real transitions in each SAC batch.
+    :param reward_fn: Known reward ``(obs, action, next_obs) -> reward`` on batched torch
+        tensors (env actions); when given the ensemble learns only the dynamics.
+    :param termination_fn: Known termination ``(obs, action, next_obs) -> bool`` on batched
+        tensors; ``"auto"`` picks the one of a standard MuJoCo task from the env id
+        (Hopper, Walker2d, Ant, Humanoid, InvertedPendulum, InvertedDoublePendulum),
+        ``None`` means model rollouts never terminate.
+    :param stats_window_size: Window size for the rollout logging.
+    :param tensorboard_log: The log location for tensorboard (if None, no logging).
+    :param policy_kwargs: Additional arguments for the policy (``net_arch``, ``n_critics``, ...).
+    :param verbose: Verbosity level: 0 none, 1 info, 2 debug.
+    :param seed: Seed for the pseudo random generators.
+    :param device: Device (cpu, cuda, ...) on which the code runs; ``"auto"`` picks CUDA if available.
+    :param _init_setup_model: Whether or not to build the networks at the creation of the instance.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
+    policy: DCPUPolicy
+    replay_buffer: ReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[DCPUPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 250,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 25,
+        gradient_steps: int = 100,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        ent_coef: str | float = "auto",
+        target_entropy: str | float = "auto",
+        eta1: TrustRegionSpec = 0.1,
+        eta2: TrustRegionSpec = 0.1,
+        eta2_alpha: float = 1.0,
+        dual_learning_rate: float = 3e-3,
+        ensemble_size: int = 5,
+        num_elites: int | None = None,
+        model_hidden_sizes: tuple[int, ...] | list[int] = (200, 200, 200, 200, 200),
+        model_type: ModelType = "deterministic",
+        model_learning_rate: float = 1e-3,
+        model_weight_decay: float = 1e-4,
+        model_batch_size: int = 256,
+        model_max_epochs: int | None = None,
+        model_patience: int = 5,
+        model_holdout_ratio: float = 0.1,
+        model_bootstrap: bool = True,
+        model_train_freq: int = 250,
+        rollout_batch_size: int = 1000,
+        rollout_length: RolloutLength = 1,
+        model_buffer_iterations: int = 10,
+        real_ratio: float = 0.1,
+        reward_fn: RewardFn | None = None,
+        termination_fn: TerminationFn | str | None = "auto",
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            supported_action_spaces=None,  # checked below, with a message that says what is supported
+            support_multi_env=True,
+        )
+        self.ent_coef = ent_coef
+        self.target_entropy = target_entropy
+        self.eta1 = eta1
+        self.eta2 = eta2
+        self.eta2_alpha = eta2_alpha
+        self.dual_learning_rate = dual_learning_rate
+        self.ensemble_size = ensemble_size
+        self.num_elites = num_elites
+        self.model_hidden_sizes = tuple(model_hidden_sizes)
+        self.model_type = model_type
+        self.model_learning_rate = model_learning_rate
+        self.model_weight_decay = model_weight_decay
+        self.model_batch_size = model_batch_size
+        self.model_max_epochs = model_max_epochs
+        self.model_patience = model_patience
+        self.model_holdout_ratio = model_holdout_ratio
+        self.model_bootstrap = model_bootstrap
+        self.model_train_freq = model_train_freq
+        self.rollout_batch_size = rollout_batch_size
+        self.rollout_length = rollout_length
+        self.model_buffer_iterations = model_buffer_iterations
+        self.real_ratio = real_ratio
+        self.reward_fn = reward_fn
+        self.termination_fn = termination_fn
+        # Training state that is saved with the model (plain attributes).
+        self.rollout_disagreement: float | None = None
+        self._last_model_fit_step: int | None = None
+        self._validate_hyperparameters()
+        if self.env is not None:
+            self._check_spaces(self.observation_space, self.action_space)
+            if termination_fn == "auto":
+                self.termination_fn = termination_fn_for(self._env_name())
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ validation
+    def _validate_hyperparameters(self) -> None:
+        def check(name: str, ok: bool, allowed: str) -> None:
+            if not ok:
+                raise ValueError(f"{name}={getattr(self, name)!r} is invalid: it must be {allowed}.")
+
+        check("ensemble_size", isinstance(self.ensemble_size, int) and self.ensemble_size >= 1, "an int >= 1")
+        check(
+            "num_elites",
+            self.num_elites is None or (isinstance(self.num_elites, int) and 1 <= self.num_elites <= self.ensemble_size),
+            f"None or an int in [1, ensemble_size={self.ensemble_size}]",
+        )
+        check("model_type", self.model_type in MODEL_TYPES, f"one of {MODEL_TYPES}")
+        check("real_ratio", 0.0 <= self.real_ratio <= 1.0, "a float in [0, 1]")
+        check("eta2_alpha", self.eta2_alpha > 0, "> 0")
+        check(
+            "model_max_epochs",
+            self.model_max_epochs is None or (isinstance(self.model_max_epochs, int) and self.model_max_epochs >= 1),
+            "None or an int >= 1",
+        )
+        for name in ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq"):
+            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
+        for name in ("model_patience", "model_buffer_iterations"):
+            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
+        for name in ("learning_starts", "buffer_size"):
+            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 0, "an int >= 0")
+        check("model_holdout_ratio", 0.0 <= self.model_holdout_ratio < 1.0, "a float in [0, 1)")
+        for name in ("model_learning_rate", "dual_learning_rate"):
+            check(name, getattr(self, name) > 0, "> 0")
+        check("model_weight_decay", self.model_weight_decay >= 0, ">= 0")
+        check("gamma", 0.0 <= self.gamma <= 1.0, "a float in [0, 1]")
+        check("tau", 0.0 < self.tau <= 1.0, "a float in (0, 1]")
+        check("model_hidden_sizes", all(isinstance(w, int) and w >= 1 for w in self.model_hidden_sizes), "a sequence of ints >= 1")
+        check("gradient_steps", isinstance(self.gradient_steps, int) and self.gradient_steps >= -1, "an int >= -1")
+        length = self.rollout_length
+        if isinstance(length, int):
+            check("rollout_length", length >= 1, "an int >= 1 or (start_step, end_step, min_length, max_length)")
+        else:
+            check(
+                "rollout_length",
+                isinstance(length, tuple | list)
+                and len(length) == 4
+                and all(isinstance(v, int) for v in length)
+                and length[0] <= length[1]
+                and 1 <= length[2]
+                and 1 <= length[3],
+                "an int >= 1 or (start_step, end_step, min_length, max_length) with start_step <= end_step and lengths >= 1",
+            )
+            self.rollout_length = tuple(length)  # type: ignore[assignment]
+        if self.termination_fn not in ("auto", None) and not callable(self.termination_fn):
+            raise ValueError(f"termination_fn={self.termination_fn!r} must be 'auto', None or a callable.")
+        if self.reward_fn is not None and not callable(self.reward_fn):
+            raise ValueError(f"reward_fn={self.reward_fn!r} must be None or a callable (obs, action, next_obs) -> reward.")
+        # Builds (and so validates) the trust regions once; _setup_model builds the ones used.
+        make_trust_region(self.eta1, "eta1", self.eta2_alpha)
+        make_trust_region(self.eta2, "eta2", self.eta2_alpha)
+
+    @staticmethod
+    def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:
+        if not (isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 1):
+            raise ValueError(
+                f"DCPU supports only 1-D Box observation spaces, got {observation_space}. "
+                "Flatten the observations (gymnasium.wrappers.FlattenObservation) or use a state-based env."
+            )
+        if not (isinstance(action_space, spaces.Box) and len(action_space.shape) == 1):
+            raise ValueError(
+                f"DCPU supports only 1-D Box (continuous) action spaces, got {action_space}. "
+                "Use a continuous-control env, or SB3's DQN/PPO for discrete actions."
+            )
+
+    def _env_name(self) -> str | None:
+        assert self.env is not None
+        spec = self.env.get_attr("spec", indices=[0])[0]
+        return None if spec is None else spec.name
+
+    # ------------------------------------------------------------------ model set-up
+    def _setup_model(self) -> None:
+        if self.optimize_memory_usage:
+            raise ValueError("DCPU needs the next observations of the replay buffer: use optimize_memory_usage=False.")
+        if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, DCPUPolicy)):
+            raise ValueError(
+                f"policy={self.policy_class!r} is not a DCPUPolicy. If this happened in DCPU.load, the file was saved by "
+                f"another algorithm (its policy is {getattr(self.policy_class, '__name__', self.policy_class)}): load it "
+                "with that algorithm's class (for example stable_baselines3.SAC.load)."
+            )
+        super()._setup_model()
+        self._create_aliases()
+        obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
+        action_dim = int(self.action_space.shape[0])  # type: ignore[index]
+        if self.target_entropy == "auto":
+            self.target_entropy = -float(action_dim)
+        self.target_entropy = float(self.target_entropy)
+
+        self.dynamics = DynamicsEnsemble(
+            obs_dim,
+            action_dim,
+            ensemble_size=self.ensemble_size,
+            num_elites=self.num_elites,
+            hidden_sizes=self.model_hidden_sizes,
+            model_type=self.model_type,
+            learn_reward=self.reward_fn is None,
+            learning_rate=self.model_learning_rate,
+            weight_decay=self.model_weight_decay,
+        ).to(self.device)
+
+        self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
+        self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
+        self.local_trust_region.setup("local", self.device, self.dual_learning_rate)
+        self.conservative_trust_region.setup("conservative", self.device, self.dual_learning_rate)
+
+        sac_kwargs: dict[str, Any] = dict(
+            gamma=self.gamma,
+            tau=self.tau,
+            target_entropy=self.target_entropy,
+            ent_coef=self.ent_coef,
+            learning_rate=self.lr_schedule(1),
+            device=self.device,
+        )
+        policy = self.policy
+        self.local_sac = ConstrainedSAC(
+            "local", policy.actor_q, policy.actor_prev, policy.critic_q, policy.critic_q_target, self.local_trust_region, **sac_kwargs
+        )
+        self.conservative_sac = ConstrainedSAC(
+            "conservative", policy.actor, policy.actor_q, policy.critic, policy.critic_target, self.conservative_trust_region, **sac_kwargs
+        )
+        max_length = rollout_length_at(self.rollout_length, 0) if isinstance(self.rollout_length, int) else max(self.rollout_length[2:])
+        capacity = self.rollout_batch_size * max_length * self.model_buffer_iterations
+        self.local_buffer = ModelBuffer(capacity, obs_dim, action_dim, self.device)
+        self.conservative_buffer = ModelBuffer(capacity, obs_dim, action_dim, self.device)
+        low = th.as_tensor(self.action_space.low, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
+        high = th.as_tensor(self.action_space.high, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
+        self._action_low, self._action_high = low, high
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
+
+    def _excluded_save_params(self) -> list[str]:
+        return [
+            *super()._excluded_save_params(),
+            "actor",
+            "critic",
+            "critic_target",
+            "dynamics",
+            "local_trust_region",
+            "conservative_trust_region",
+            "local_sac",
+            "conservative_sac",
+            "local_buffer",
+            "conservative_buffer",
+            "_action_low",
+            "_action_high",
+        ]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts = [
+            "policy",
+            "policy.actor.optimizer",
+            "policy.critic.optimizer",
+            "policy.actor_q.optimizer",
+            "policy.critic_q.optimizer",
+            "dynamics",
+            "dynamics.optimizer",
+        ]
+        variables: list[str] = []
+        for name in ("local_sac", "conservative_sac"):
+            if getattr(self, name).ent_coef_optimizer is not None:
+                state_dicts.append(f"{name}.ent_coef_optimizer")
+                variables.append(f"{name}.log_ent_coef")
+        for name in ("local_trust_region", "conservative_trust_region"):
+            if getattr(self, name).dual_optimizer is not None:
+                state_dicts.append(f"{name}.dual_optimizer")
+                variables.append(f"{name}.log_lambda")
+        return state_dicts, variables
+
+    # ------------------------------------------------------------------ learning
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        if self._vec_normalize_env is not None:
+            raise ValueError(
+                "DCPU does not support VecNormalize: its dynamics model normalizes its own inputs and targets. "
+                "Train on the unwrapped VecEnv (rl-zoo: normalize: false)."
+            )
+        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        # The trust regions are callbacks: they see every hook of the run, after the user's.
+        # (SB3's conversion of lists, functions and the progress bar, then one init of all.)
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, ProgressBarCallback()])
+        callback = CallbackList([callback, self.local_trust_region, self.conservative_trust_region])
+        callback.init_callback(self)
+        return callback
+
+    def learn(
+        self: SelfDCPU,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "DCPU",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfDCPU:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _real_transitions(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        """All real transitions of the replay buffer, flattened over envs."""
+        rb = self.replay_buffer
+        n = rb.buffer_size if rb.full else rb.pos
+
+        def flat(array: np.ndarray) -> th.Tensor:
+            return th.as_tensor(array[:n].reshape(n * rb.n_envs, -1), dtype=th.float32, device=self.device)
+
+        return flat(rb.observations), flat(rb.actions), flat(rb.next_observations), flat(rb.rewards).reshape(-1)
+
+    def _fit_dynamics(self) -> None:
+        stats = self.dynamics.fit(
+            *self._real_transitions(),
+            batch_size=self.model_batch_size,
+            max_epochs=self.model_max_epochs,
+            patience=self.model_patience,
+            holdout_ratio=self.model_holdout_ratio,
+            bootstrap=self.model_bootstrap,
+        )
+        self._last_model_fit_step = self.num_timesteps
+        self.logger.record("model/train_loss", stats["train_loss"])
+        self.logger.record("model/holdout_loss", stats["holdout_loss"])
+        self.logger.record("model/epochs", stats["epochs"])
+        self.logger.record("model/fit_seconds", stats["seconds"])
+        self.logger.record("model/n_train", stats["n_train"])
+
+    def _unscale_action(self, actions: th.Tensor) -> th.Tensor:
+        return self._action_low + 0.5 * (actions + 1.0) * (self._action_high - self._action_low)
+
+    def _model_rollouts(self, actor: nn.Module, buffer: ModelBuffer, mode: str) -> float:
+        start_obs = self.replay_buffer.sample(self.rollout_batch_size).observations
+        length = rollout_length_at(self.rollout_length, self.num_timesteps)
+        self.logger.record("model/rollout_length", length)
+        return branched_rollouts(
+            self.dynamics,
+            lambda obs: actor(obs, deterministic=False),
+            start_obs,
+            length,
+            buffer,
+            mode=mode,
+            reward_fn=self.reward_fn,
+            termination_fn=self.termination_fn,  # type: ignore[arg-type]
+            unscale_action=self._unscale_action,
+        )
+
+    def _batch_sampler(self, buffer: ModelBuffer, batch_size: int) -> Callable[[], ReplayBufferSamples]:
+        n_real = int(round(self.real_ratio * batch_size))
+
+        def sample() -> ReplayBufferSamples:
+            real = self.replay_buffer.sample(n_real)
+            if n_real == batch_size:
+                return real
+            return concat_samples(real, buffer.sample(batch_size - n_real))
+
+        return sample
+
+    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
+        """One DCPU iteration: model learning, then the two constrained policy procedures."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([opt for sac in (self.local_sac, self.conservative_sac) for opt in sac.optimizers])
+        due = self._last_model_fit_step is None or self.num_timesteps - self._last_model_fit_step >= self.model_train_freq
+        if due or not bool(self.dynamics.fitted):
+            self._fit_dynamics()
+        policy = self.policy
+        # pi_{t-1} is frozen; q starts from it (locally greedy update under the mean model).
+        policy.actor_prev.load_state_dict(policy.actor.state_dict())
+        policy.actor_q.load_state_dict(policy.actor.state_dict())
+        self._model_rollouts(policy.actor_q, self.local_buffer, mode="mean")
+        self.local_sac.update(self._batch_sampler(self.local_buffer, batch_size), gradient_steps, self.logger)
+        # pi starts from q_t (conservative exploration update under the ensemble).
+        policy.actor.load_state_dict(policy.actor_q.state_dict())
+        self.rollout_disagreement = self._model_rollouts(policy.actor, self.conservative_buffer, mode="ensemble")
+        self.conservative_sac.update(self._batch_sampler(self.conservative_buffer, batch_size), gradient_steps, self.logger)
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("model/disagreement", self.rollout_disagreement)
+        self.logger.record("model/local_buffer_size", self.local_buffer.size)
+        self.logger.record("model/conservative_buffer_size", self.conservative_buffer.size)

@@ -1,0 +1,284 @@
+"""The dynamics ensemble: E members predicting ``(Δs, r)`` from normalized ``(s, a)``."""
+
+import itertools
+import math
+import time
+from typing import Any, Literal, NamedTuple
+
+import torch as th
+from torch import nn
+from torch.nn import functional as F
+
+from sb3_dcpu.ensemble_layers import EnsembleMLP
+
+ModelType = Literal["deterministic", "probabilistic"]
+MODEL_TYPES = ("deterministic", "probabilistic")
+# Relative holdout improvement that counts as progress for early stopping (as MBPO/mbrl-lib).
+_MIN_IMPROVEMENT = 0.01
+
+
+class ModelStep(NamedTuple):
+    """One batched model transition."""
+
+    next_obs: th.Tensor
+    """``[batch, obs_dim]``"""
+    reward: th.Tensor | None
+    """``[batch]``, ``None`` when the ensemble does not learn the reward."""
+    disagreement: th.Tensor
+    """Scalar: mean std across elite members of the predicted (normalized) targets."""
+
+
+class DynamicsEnsemble(nn.Module):
+    """
+    An ensemble of MLP dynamics models computed as one batched tensor program.
+
+    Each member predicts the normalized target ``(s' - s, r)`` (``r`` only when
+    ``learn_reward``) from the normalized input ``(s, a)``. Input and target normalizers,
+    the observation range seen in real data, the elite members and the fitted flag are
+    registered buffers, so ``state_dict()`` holds everything needed to predict.
+
+    :param obs_dim: Observation size.
+    :param action_dim: Action size.
+    :param ensemble_size: Number of members E.
+    :param num_elites: Members used for prediction, chosen by holdout loss (``None``: all).
+    :param hidden_sizes: Width of each hidden layer (the paper: five layers of 200).
+    :param model_type: ``"deterministic"`` (MSE, the paper's choice) or ``"probabilistic"``
+        (Gaussian NLL with softly bounded log-variance, as PETS).
+    :param learn_reward: Whether the members also predict the reward.
+    :param learning_rate: Adam learning rate.
+    :param weight_decay: Adam L2 penalty.
+    :param activation_fn: Hidden activation (Swish/SiLU in the paper).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        ensemble_size: int = 5,
+        num_elites: int | None = None,
+        hidden_sizes: list[int] | tuple[int, ...] = (200, 200, 200, 200, 200),
+        model_type: ModelType = "deterministic",
+        learn_reward: bool = True,
+        learning_rate: float = 1e-3,
+        weight_decay: float = 1e-4,
+        activation_fn: type[nn.Module] = nn.SiLU,
+    ) -> None:
+        super().__init__()
+        if model_type not in MODEL_TYPES:
+            raise ValueError(f"model_type={model_type!r} is not supported: use one of {MODEL_TYPES}.")
+        num_elites = ensemble_size if num_elites is None else num_elites
+        self.obs_dim = obs_dim
+        self.action_dim = action_dim
+        self.ensemble_size = ensemble_size
+        self.num_elites = num_elites
+        self.model_type = model_type
+        self.learn_reward = learn_reward
+        in_dim = obs_dim + action_dim
+        self.out_dim = obs_dim + int(learn_reward)
+        probabilistic = model_type == "probabilistic"
+        self.net = EnsembleMLP(ensemble_size, in_dim, self.out_dim * (2 if probabilistic else 1), list(hidden_sizes), activation_fn)
+        if probabilistic:
+            # Learned soft bounds of the log-variance (PETS, Chua et al. 2018).
+            self.max_logvar = nn.Parameter(th.full((ensemble_size, 1, self.out_dim), 0.5))
+            self.min_logvar = nn.Parameter(th.full((ensemble_size, 1, self.out_dim), -10.0))
+        self.register_buffer("input_mean", th.zeros(in_dim))
+        self.register_buffer("input_std", th.ones(in_dim))
+        self.register_buffer("target_mean", th.zeros(self.out_dim))
+        self.register_buffer("target_std", th.ones(self.out_dim))
+        self.register_buffer("obs_low", th.full((obs_dim,), -math.inf))
+        self.register_buffer("obs_high", th.full((obs_dim,), math.inf))
+        self.register_buffer("elite_indices", th.arange(num_elites))
+        self.register_buffer("fitted", th.zeros((), dtype=th.bool))
+        self.optimizer = th.optim.Adam(self.parameters(), lr=learning_rate, weight_decay=weight_decay)
+
+    # ------------------------------------------------------------------ prediction
+    def forward(self, normalized_inputs: th.Tensor) -> tuple[th.Tensor, th.Tensor | None]:
+        """
+        :param normalized_inputs: ``[E, batch, in]`` or ``[batch, in]`` (the same input for all).
+        :return: normalized target means ``[E, batch, out]`` and log-variances (``None`` when
+            deterministic).
+        """
+        out = self.net(normalized_inputs)
+        if self.model_type == "deterministic":
+            return out, None
+        mean, raw_logvar = out.chunk(2, dim=-1)
+        logvar = self.max_logvar - F.softplus(self.max_logvar - raw_logvar)
+        logvar = self.min_logvar + F.softplus(logvar - self.min_logvar)
+        return mean, logvar
+
+    def normalize_inputs(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        return (th.cat([obs, actions], dim=-1) - self.input_mean) / self.input_std
+
+    def step(self, obs: th.Tensor, actions: th.Tensor, mode: str = "mean", member: int | None = None) -> ModelStep:
+        """
+        Predict one transition for a batch of states and actions.
+
+        :param obs: ``[batch, obs_dim]`` raw observations.
+        :param actions: ``[batch, action_dim]`` actions as stored in the replay buffer.
+        :param mode: ``"mean"``: the mean model (mean over elites of the members' means);
+            ``"ensemble"``: each transition from an elite member drawn uniformly at random
+            (sampling its Gaussian when probabilistic); ``"member"``: member ``member`` alone.
+        :param member: Member index for ``mode="member"``.
+        """
+        all_mean, all_logvar = self(self.normalize_inputs(obs, actions))
+        elites = self.elite_indices
+        mean = all_mean[elites]
+        disagreement = mean.std(dim=0).mean() if len(elites) > 1 else mean.new_zeros(())
+        batch = obs.shape[0]
+        rows = th.arange(batch, device=obs.device)
+        if mode == "mean":
+            target = mean.mean(dim=0)
+        elif mode == "ensemble":
+            chosen = elites[th.randint(len(elites), (batch,), device=obs.device)]
+            target = self._sample(all_mean, all_logvar, chosen, rows)
+        elif mode == "member":
+            if member is None or not 0 <= member < self.ensemble_size:
+                raise ValueError(f"member={member!r} is not a member index in [0, {self.ensemble_size}).")
+            chosen = th.full((batch,), member, device=obs.device, dtype=th.long)
+            target = self._sample(all_mean, all_logvar, chosen, rows)
+        else:
+            raise ValueError(f"mode={mode!r} is not a prediction mode: use 'mean', 'ensemble' or 'member'.")
+        target = target * self.target_std + self.target_mean
+        next_obs = th.clamp(obs + target[:, : self.obs_dim], self.obs_low, self.obs_high)
+        reward = target[:, self.obs_dim] if self.learn_reward else None
+        return ModelStep(next_obs, reward, disagreement)
+
+    @staticmethod
+    def _sample(mean: th.Tensor, logvar: th.Tensor | None, members: th.Tensor, rows: th.Tensor) -> th.Tensor:
+        """Row ``i`` from member ``members[i]``, sampled from its Gaussian when probabilistic."""
+        target = mean[members, rows]
+        if logvar is not None:
+            target = target + th.randn_like(target) * (0.5 * logvar[members, rows]).exp()
+        return target
+
+    # ------------------------------------------------------------------ training
+    def _loss(self, inputs: th.Tensor, targets: th.Tensor) -> th.Tensor:
+        """Per-member training loss on normalized ``[E, batch, ·]`` tensors, shape ``[E]``."""
+        mean, logvar = self(inputs)
+        if logvar is None:
+            return ((mean - targets) ** 2).mean(dim=(1, 2))
+        nll = ((mean - targets) ** 2 * th.exp(-logvar) + logvar).mean(dim=(1, 2))
+        bound_penalty = 0.01 * (self.max_logvar.sum(dim=(1, 2)) - self.min_logvar.sum(dim=(1, 2)))
+        return nll + bound_penalty
+
+    @th.no_grad()
+    def _holdout_mse(self, inputs: th.Tensor, targets: th.Tensor) -> th.Tensor:
+        mean, _ = self(inputs)
+        return ((mean - targets) ** 2).mean(dim=(1, 2))
+
+    def _member_state(self) -> dict[str, th.Tensor]:
+        return {name: p.detach().clone() for name, p in self.named_parameters()}
+
+    def fit(
+        self,
+        obs: th.Tensor,
+        actions: th.Tensor,
+        next_obs: th.Tensor,
+        rewards: th.Tensor,
+        batch_size: int = 256,
+        max_epochs: int | None = None,
+        patience: int = 5,
+        holdout_ratio: float = 0.1,
+        max_holdout: int = 5000,
+        bootstrap: bool = True,
+    ) -> dict[str, Any]:
+        """
+        Train every member on real transitions (warm-started from the current weights).
+
+        A holdout split is drawn afresh; each member keeps the weights of its best holdout
+        epoch, training stops after ``patience`` epochs without a 1% improvement of any
+        member, and the ``num_elites`` members with the lowest holdout MSE become elites.
+
+        :param obs: ``[N, obs_dim]``
+        :param actions: ``[N, action_dim]``
+        :param next_obs: ``[N, obs_dim]``
+        :param rewards: ``[N]``
+        :param batch_size: Minibatch size per member.
+        :param max_epochs: Upper bound on epochs over the training split (``None``: until early stopping).
+        :param patience: Epochs without improvement before stopping.
+        :param holdout_ratio: Fraction of the data held out (at most ``max_holdout``).
+        :param max_holdout: Cap on the holdout size.
+        :param bootstrap: Resample each member's data with replacement; else each member sees
+            the whole training split in its own independent order.
+        :return: Statistics for logging.
+        """
+        start = time.perf_counter()
+        n = obs.shape[0]
+        inputs = th.cat([obs, actions], dim=-1)
+        targets = next_obs - obs
+        if self.learn_reward:
+            targets = th.cat([targets, rewards.reshape(-1, 1)], dim=-1)
+        perm = th.randperm(n, device=obs.device)
+        n_holdout = min(int(n * holdout_ratio), max_holdout) if n >= 10 else 0
+        holdout_idx, train_idx = perm[:n_holdout], perm[n_holdout:]
+        n_train = len(train_idx)
+
+        self.input_mean.copy_(inputs[train_idx].mean(dim=0))
+        self.input_std.copy_(_safe_std(inputs[train_idx]))
+        self.target_mean.copy_(targets[train_idx].mean(dim=0))
+        self.target_std.copy_(_safe_std(targets[train_idx]))
+        all_obs = th.cat([obs, next_obs])
+        self.obs_low.copy_(all_obs.min(dim=0).values)
+        self.obs_high.copy_(all_obs.max(dim=0).values)
+        inputs = (inputs - self.input_mean) / self.input_std
+        targets = (targets - self.target_mean) / self.target_std
+        # Holdout falls back to the training data when there is too little data to split.
+        eval_idx = holdout_idx if n_holdout > 0 else train_idx
+        holdout_inputs = inputs[eval_idx].unsqueeze(0).expand(self.ensemble_size, -1, -1)
+        holdout_targets = targets[eval_idx].unsqueeze(0).expand(self.ensemble_size, -1, -1)
+
+        E = self.ensemble_size
+        if bootstrap:
+            member_idx = train_idx[th.randint(n_train, (E, n_train), device=obs.device)]
+        else:
+            member_idx = train_idx[th.argsort(th.rand(E, n_train, device=obs.device), dim=1)]
+
+        best_loss = self._holdout_mse(holdout_inputs, holdout_targets)
+        best_state = self._member_state()
+        epochs_since_improvement, epoch, train_losses = 0, 0, th.zeros(E)
+        for epoch in itertools.count(1) if max_epochs is None else range(1, max_epochs + 1):
+            order = member_idx.gather(1, th.argsort(th.rand(E, n_train, device=obs.device), dim=1))
+            epoch_losses = []
+            for lo in range(0, n_train, batch_size):
+                idx = order[:, lo : lo + batch_size]
+                loss = self._loss(inputs[idx], targets[idx])
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.sum().backward()
+                self.optimizer.step()
+                epoch_losses.append(loss.detach())
+            train_losses = th.stack(epoch_losses).mean(dim=0)
+            holdout_loss = self._holdout_mse(holdout_inputs, holdout_targets)
+            improved = (best_loss - holdout_loss) / best_loss.abs().clamp_min(1e-12) > _MIN_IMPROVEMENT
+            if improved.any():
+                best_loss = th.where(improved, holdout_loss, best_loss)
+                for name, param in self.named_parameters():
+                    best_state[name][improved] = param.detach()[improved]
+                epochs_since_improvement = 0
+            else:
+                epochs_since_improvement += 1
+                if epochs_since_improvement >= patience:
+                    break
+        with th.no_grad():
+            for name, param in self.named_parameters():
+                param.copy_(best_state[name])
+        self.elite_indices.copy_(th.argsort(best_loss)[: self.num_elites])
+        self.fitted.fill_(True)
+        elite_loss = best_loss[self.elite_indices]
+        return {
+            "train_loss": float(train_losses.mean()),
+            "holdout_loss": float(elite_loss.mean()),
+            "epochs": epoch,
+            "n_train": n_train,
+            "n_holdout": n_holdout,
+            "stopped_early": max_epochs is None or epoch < max_epochs,
+            "seconds": time.perf_counter() - start,
+        }
+
+
+def _safe_std(x: th.Tensor) -> th.Tensor:
+    # Constant dimensions (std 0) are left unscaled instead of dividing by zero.
+    std = x.std(dim=0, unbiased=False) if x.shape[0] > 1 else th.ones_like(x[0])
+    return th.where(std < 1e-6, th.ones_like(std), std)
+
+
+__all__ = ["MODEL_TYPES", "DynamicsEnsemble", "ModelStep"]

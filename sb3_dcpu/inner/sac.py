@@ -1,0 +1,138 @@
+"""The SAC inner optimizer: actor-critic updates of one policy inside a KL trust region."""
+
+from collections.abc import Callable
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.sac.policies import Actor
+from torch.nn import functional as F
+
+from sb3_dcpu.kl import diag_gaussian_kl
+from sb3_dcpu.policies import EnsembleCritic
+from sb3_dcpu.trust_regions import TrustRegion
+
+
+class ConstrainedSAC:
+    """
+    SAC updates of ``actor`` with the trust-region term of ``trust_region``:
+    ``actor_loss = SAC_actor_loss + lambda * E_s[KL(actor(·|s) || reference(·|s))]``.
+
+    It owns its entropy coefficient (learned as SB3's SAC does, ``ent_coef="auto"``).
+
+    :param name: Logger prefix (``"local"`` or ``"conservative"``).
+    :param actor: The policy being optimized.
+    :param reference: The frozen policy of the trust region.
+    :param critic: Critic valuing ``actor``.
+    :param critic_target: Its Polyak-averaged target.
+    :param trust_region: The KL trust region and its dual variable.
+    :param gamma: Discount factor.
+    :param tau: Polyak coefficient of the target update.
+    :param target_entropy: Target entropy of the entropy-coefficient update.
+    :param ent_coef: ``"auto"``/``"auto_<init>"`` to learn it, or a fixed float.
+    :param learning_rate: Learning rate of the entropy coefficient.
+    :param device: Torch device.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        actor: Actor,
+        reference: Actor,
+        critic: EnsembleCritic,
+        critic_target: EnsembleCritic,
+        trust_region: TrustRegion,
+        gamma: float,
+        tau: float,
+        target_entropy: float,
+        ent_coef: str | float,
+        learning_rate: float,
+        device: th.device,
+    ) -> None:
+        self.name = name
+        self.actor = actor
+        self.reference = reference
+        self.critic = critic
+        self.critic_target = critic_target
+        self.trust_region = trust_region
+        self.gamma = gamma
+        self.tau = tau
+        self.target_entropy = target_entropy
+        self.log_ent_coef: th.Tensor | None = None
+        self.ent_coef_optimizer: th.optim.Adam | None = None
+        if isinstance(ent_coef, str) and ent_coef.startswith("auto"):
+            init_value = float(ent_coef.split("_")[1]) if "_" in ent_coef else 1.0
+            self.log_ent_coef = th.log(th.full((1,), init_value, device=device)).requires_grad_(True)
+            self.ent_coef_optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate)
+            self.ent_coef_tensor = None
+        else:
+            self.ent_coef_tensor = th.tensor(float(ent_coef), device=device)
+
+    @property
+    def optimizers(self) -> list[th.optim.Optimizer]:
+        """Optimizers whose learning rate follows the algorithm's schedule."""
+        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        return optimizers + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
+
+    def update(self, sample: Callable[[], ReplayBufferSamples], gradient_steps: int, logger: Logger) -> None:
+        """
+        Take ``gradient_steps`` SAC steps on batches from ``sample`` and log their means.
+
+        :param sample: Returns one training batch (real and model data mixed).
+        :param gradient_steps: Number of updates.
+        :param logger: Where ``<name>/actor_loss``, ``critic_loss``, ``ent_coef``, ``kl``, ... go.
+        """
+        actor_losses, critic_losses, ent_coefs = [], [], []
+        for _ in range(gradient_steps):
+            batch = sample()
+            # One actor pass gives the action, its log-probability and the trust-region KL.
+            mean, log_std, _ = self.actor.get_action_dist_params(batch.observations)
+            actions_pi, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)
+            log_prob = log_prob.reshape(-1, 1)
+
+            if self.log_ent_coef is not None and self.ent_coef_optimizer is not None:
+                ent_coef = th.exp(self.log_ent_coef.detach())
+                # d/d(log alpha) of SAC's loss -log_alpha * (log_prob + target), set by hand:
+                # cheaper than a backward pass through a one-parameter graph.
+                self.log_ent_coef.grad = -(log_prob.detach() + self.target_entropy).mean().reshape(1)
+                self.ent_coef_optimizer.step()
+            else:
+                assert self.ent_coef_tensor is not None
+                ent_coef = self.ent_coef_tensor
+            ent_coefs.append(ent_coef)
+
+            with th.no_grad():
+                next_actions, next_log_prob = self.actor.action_log_prob(batch.next_observations)
+                next_q = self.critic_target(batch.next_observations, next_actions).min(dim=0).values
+                next_q = next_q - ent_coef * next_log_prob.reshape(-1, 1)
+                target_q = batch.rewards + (1 - batch.dones) * self.gamma * next_q
+                ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(batch.observations)
+            current_q = self.critic(batch.observations, batch.actions)
+            # Same scale as SB3's SAC: 0.5 * sum over heads of each head's MSE.
+            critic_loss = 0.5 * F.mse_loss(current_q, target_q.expand_as(current_q)) * current_q.shape[0]
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            critic_losses.append(critic_loss.detach())
+
+            # The critic is a constant of the actor loss: no gradients for its weights.
+            self.critic.requires_grad_(False)
+            min_q_pi = self.critic(batch.observations, actions_pi).min(dim=0).values
+            self.critic.requires_grad_(True)
+            kl = diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean()
+            actor_loss = (ent_coef * log_prob - min_q_pi).mean() + self.trust_region.penalty(kl)
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+            actor_losses.append(actor_loss.detach())
+            self.trust_region.update_dual(kl)
+
+            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+
+        if gradient_steps > 0:
+            logger.record(f"{self.name}/actor_loss", float(th.stack(actor_losses).mean()))
+            logger.record(f"{self.name}/critic_loss", float(th.stack(critic_losses).mean()))
+            logger.record(f"{self.name}/ent_coef", float(np.mean([float(c) for c in ent_coefs])))
+            self.trust_region.log_stats(logger)

@@ -1,0 +1,24 @@
+"""Shared fixtures: a tiny DCPU configuration that runs a full iteration in well under a second."""
+
+from typing import Any
+
+import pytest
+
+TINY: dict[str, Any] = dict(
+    learning_starts=50,
+    train_freq=25,
+    gradient_steps=5,
+    batch_size=32,
+    ensemble_size=3,
+    model_hidden_sizes=(32, 32),
+    model_batch_size=32,
+    model_max_epochs=3,
+    model_train_freq=50,
+    rollout_batch_size=32,
+    policy_kwargs=dict(net_arch=[32, 32]),
+)
+
+
+@pytest.fixture
+def tiny_kwargs() -> dict[str, Any]:
+    return {**TINY, "policy_kwargs": dict(TINY["policy_kwargs"])}

@@ -1,0 +1,327 @@
+"""The SB3 contract, as SB3's own tests check it for every algorithm."""
+
+import os
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+
+from sb3_dcpu import DCPU
+
+ENV_ID = "Pendulum-v1"
+
+
+def make_model(kwargs, env=ENV_ID, **extra):
+    return DCPU("MlpPolicy", env, seed=0, **{**kwargs, **extra})
+
+
+def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    model = make_model(tiny_kwargs)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(420, log_interval=1)
+    obs = model.get_env().reset()
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (1, 1)
+    assert model.action_space.contains(action[0])
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    for key in [
+        "model/train_loss",
+        "model/holdout_loss",
+        "model/disagreement",
+        "model/rollout_length",
+        "model/local_buffer_size",
+        "local/kl",
+        "local/lambda",
+        "local/eta",
+        "local/actor_loss",
+        "local/critic_loss",
+        "local/ent_coef",
+        "conservative/kl",
+        "conservative/lambda",
+        "conservative/eta",
+        "conservative/actor_loss",
+        "time/fps",
+    ]:
+        assert key in header, key
+
+
+def test_save_load_round_trip(tiny_kwargs, tmp_path):
+    model = make_model(tiny_kwargs)
+    model.learn(150)
+    obs = np.stack([model.observation_space.sample() for _ in range(20)])
+    actions, _ = model.predict(obs, deterministic=True)
+    params = model.get_parameters()
+    model.save(tmp_path / "dcpu")
+    assert {"dynamics.pth", "policy.pth", "pytorch_variables.pth"} <= set(zipfile.ZipFile(tmp_path / "dcpu.zip").namelist())
+
+    loaded = DCPU.load(tmp_path / "dcpu", env=make_vec_env(ENV_ID, seed=1))
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], actions, atol=1e-6)
+    loaded_params = loaded.get_parameters()
+    assert params.keys() == loaded_params.keys()
+    for name, state in params.items():
+        for key, value in _flatten(state).items():
+            other = _flatten(loaded_params[name])[key]
+            if isinstance(value, th.Tensor):
+                th.testing.assert_close(value, other, msg=f"{name}/{key}")
+            else:
+                assert value == other, f"{name}/{key}"
+    # The ensemble with its normalizers, elites and the dual variables came back.
+    th.testing.assert_close(loaded.dynamics.input_std, model.dynamics.input_std)
+    assert bool(loaded.dynamics.fitted)
+    assert loaded.local_trust_region.lambda_ == pytest.approx(model.local_trust_region.lambda_)
+    assert loaded.conservative_sac.log_ent_coef.item() == pytest.approx(model.conservative_sac.log_ent_coef.item())
+    # Training continues.
+    loaded.learn(50, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 200
+
+
+def _flatten(state, prefix=""):
+    out = {}
+    for key, value in state.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}/"))
+        elif isinstance(value, list):
+            out[f"{prefix}{key}"] = str(value)
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def test_set_parameters_rejects_unknown_and_missing_keys(tiny_kwargs):
+    model = make_model(tiny_kwargs)
+    params = model.get_parameters()
+    with pytest.raises(ValueError):
+        model.set_parameters({**params, "not_a_module": {}}, exact_match=True)
+    missing = dict(params)
+    missing.pop("dynamics")
+    with pytest.raises(ValueError):
+        model.set_parameters(missing, exact_match=True)
+
+
+def test_replay_buffer_round_trip(tiny_kwargs, tmp_path):
+    model = make_model(tiny_kwargs)
+    model.learn(100)
+    model.save_replay_buffer(tmp_path / "buffer")
+    old = model.replay_buffer
+    model.load_replay_buffer(tmp_path / "buffer")
+    new = model.replay_buffer
+    for name in ("observations", "actions", "rewards", "dones", "timeouts", "next_observations"):
+        np.testing.assert_array_equal(getattr(old, name), getattr(new, name))
+    assert new.pos == old.pos == 100
+
+
+def _run(kwargs, seed):
+    model = DCPU("MlpPolicy", ENV_ID, seed=seed, **kwargs)
+    model.learn(125)
+    rb = model.replay_buffer
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(10, 3)).astype(np.float32)
+    return rb.actions[: rb.pos].copy(), rb.rewards[: rb.pos].copy(), model.predict(obs, deterministic=True)[0]
+
+
+def test_same_seed_same_run(tiny_kwargs):
+    np.random.seed(123)
+    first = _run(tiny_kwargs, seed=3)
+    np.random.seed(123)
+    second = _run(tiny_kwargs, seed=3)
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a, b)
+    other = _run(tiny_kwargs, seed=4)
+    assert not np.array_equal(first[0], other[0])
+
+
+def test_eval_and_checkpoint_callbacks(tiny_kwargs, tmp_path):
+    model = make_model(tiny_kwargs)
+    eval_callback = EvalCallback(
+        make_vec_env(ENV_ID, seed=5), eval_freq=50, n_eval_episodes=1, log_path=str(tmp_path), best_model_save_path=str(tmp_path)
+    )
+    checkpoint = CheckpointCallback(save_freq=75, save_path=str(tmp_path), save_replay_buffer=True)
+    model.learn(150, callback=[eval_callback, checkpoint])
+    assert len(np.load(tmp_path / "evaluations.npz")["timesteps"]) == 3
+    assert (tmp_path / "best_model.zip").exists()
+    assert (tmp_path / "rl_model_150_steps.zip").exists()
+    assert (tmp_path / "rl_model_replay_buffer_150_steps.pkl").exists()
+    DCPU.load(tmp_path / "rl_model_150_steps.zip")
+
+
+def test_callback_returning_false_stops_training(tiny_kwargs):
+    class Stop(BaseCallback):
+        def _on_step(self) -> bool:
+            return False
+
+    stop = Stop()
+    model = make_model(tiny_kwargs)
+    model.learn(1000, callback=stop)
+    assert stop.n_calls == 1
+    assert model.num_timesteps == 1
+
+
+def test_progress_bar_and_functional_callback(tiny_kwargs):
+    calls = []
+    model = make_model(tiny_kwargs)
+    # Off-policy collection runs whole ``train_freq`` chunks (25 steps here), as in SB3.
+    model.learn(75, progress_bar=True, callback=lambda _locals, _globals: calls.append(1) or True)
+    assert len(calls) == 75
+
+
+@pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
+def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls):
+    env = make_vec_env(ENV_ID, n_envs=2, seed=0, vec_env_cls=vec_env_cls)
+    model = make_model(tiny_kwargs, env=env)
+    model.learn(150)
+    assert model.num_timesteps == 150
+    assert model.replay_buffer.pos == 75
+    assert model.dynamics.fitted
+    mean_return, _ = evaluate_policy(model, env, n_eval_episodes=2)
+    assert np.isfinite(mean_return)
+    env.close()
+
+
+def test_set_env_checks_spaces_and_n_envs(tiny_kwargs):
+    model = make_model(tiny_kwargs)
+    model.set_env(make_vec_env(ENV_ID, seed=1))
+    with pytest.raises(ValueError):
+        model.set_env(make_vec_env("MountainCarContinuous-v0"))
+    with pytest.raises(AssertionError):
+        model.set_env(make_vec_env(ENV_ID, n_envs=2))
+
+
+def test_tensorboard_run_folders(tiny_kwargs, tmp_path):
+    pytest.importorskip("tensorboard")
+    model = make_model(tiny_kwargs, tensorboard_log=str(tmp_path))
+    model.learn(75)
+    model.learn(75, reset_num_timesteps=False)
+    model.learn(75)
+    assert sorted(os.listdir(tmp_path)) == ["DCPU_1", "DCPU_2"]
+    assert model.num_timesteps == 75
+
+
+def test_reset_num_timesteps_false_accumulates(tiny_kwargs):
+    model = make_model(tiny_kwargs)
+    model.learn(75)
+    model.learn(75, reset_num_timesteps=False)
+    assert model.num_timesteps == 150
+
+
+class _DictObsEnv(gym.Env):
+    observation_space = spaces.Dict({"x": spaces.Box(-1, 1, (2,))})
+    action_space = spaces.Box(-1, 1, (1,))
+
+
+class _ImageObsEnv(gym.Env):
+    observation_space = spaces.Box(0, 255, (8, 8, 3), dtype=np.uint8)
+    action_space = spaces.Box(-1, 1, (1,))
+
+
+@pytest.mark.parametrize(
+    "env, match",
+    [
+        ("CartPole-v1", "Box \\(continuous\\) action"),
+        (_DictObsEnv(), "1-D Box observation"),
+        (_ImageObsEnv(), "1-D Box observation"),
+    ],
+)
+def test_unsupported_spaces_raise_a_clear_error(env, match):
+    with pytest.raises(ValueError, match=match):
+        DCPU("MlpPolicy", env)
+
+
+def test_corrupted_or_foreign_file_raises_a_clear_error(tiny_kwargs, tmp_path):
+    model = make_model(tiny_kwargs)
+    model.save(tmp_path / "good.zip")
+    data = (tmp_path / "good.zip").read_bytes()
+    (tmp_path / "truncated.zip").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="zip"):
+        DCPU.load(tmp_path / "truncated.zip")
+    SAC("MlpPolicy", ENV_ID, buffer_size=100).save(tmp_path / "sac.zip")
+    with pytest.raises(ValueError, match="SAC"):
+        DCPU.load(tmp_path / "sac.zip")
+
+
+def test_vec_normalize_is_rejected_before_training(tiny_kwargs):
+    model = make_model(tiny_kwargs, env=VecNormalize(make_vec_env(ENV_ID)))
+    with pytest.raises(ValueError, match="VecNormalize"):
+        model.learn(10)
+    assert model.num_timesteps == 0
+
+
+@pytest.mark.parametrize(
+    "name, value, match",
+    [
+        ("ensemble_size", 0, "ensemble_size=0"),
+        ("num_elites", 9, "num_elites=9"),
+        ("real_ratio", 1.5, "real_ratio=1.5"),
+        ("rollout_length", 0, "rollout_length=0"),
+        ("rollout_length", (10, 5, 1, 3), "rollout_length"),
+        ("eta1", -1.0, "eta1=-1.0"),
+        ("eta2", "strict", "eta2='strict'"),
+        ("model_type", "gp", "model_type='gp'"),
+        ("batch_size", 0, "batch_size=0"),
+        ("rollout_batch_size", 0, "rollout_batch_size=0"),
+        ("model_holdout_ratio", 1.0, "model_holdout_ratio=1.0"),
+        ("termination_fn", "hopper", "termination_fn='hopper'"),
+    ],
+)
+def test_invalid_hyperparameters_raise_value_error(tiny_kwargs, name, value, match):
+    with pytest.raises(ValueError, match=match):
+        make_model(tiny_kwargs, **{name: value})
+
+
+@pytest.mark.parametrize(
+    "eta1, eta2, model_type, rollout_length",
+    [
+        (0.1, "adaptive", "deterministic", 1),
+        (None, None, "probabilistic", (50, 100, 1, 3)),
+        ("lin_0.2_0.05", 0.05, "deterministic", 2),
+    ],
+)
+def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rollout_length):
+    model = make_model(tiny_kwargs, eta1=eta1, eta2=eta2, model_type=model_type, rollout_length=rollout_length)
+    model.learn(125)
+    model.save(tmp_path / "m")
+    loaded = DCPU.load(tmp_path / "m")
+    obs = np.stack([model.observation_space.sample() for _ in range(5)])
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6)
+    if eta2 == "adaptive":
+        assert model.conservative_trust_region.current_eta() == pytest.approx(model.rollout_disagreement)
+
+
+def test_known_reward_and_termination_functions_are_used(tiny_kwargs):
+    seen = {"reward": 0, "termination": 0}
+
+    def reward_fn(obs, action, next_obs):
+        seen["reward"] += 1
+        assert (action.abs() <= 2.0).all()  # env-scale actions of Pendulum
+        cos, sin, velocity = obs.T
+        return -(th.atan2(sin, cos) ** 2 + 0.1 * velocity**2 + 0.001 * action[:, 0] ** 2)
+
+    def termination_fn(obs, action, next_obs):
+        seen["termination"] += 1
+        return th.zeros(len(obs), dtype=th.bool)
+
+    model = make_model(tiny_kwargs, reward_fn=reward_fn, termination_fn=termination_fn)
+    assert not model.dynamics.learn_reward
+    model.learn(100)
+    assert seen["reward"] > 0 and seen["termination"] > 0
+
+
+@pytest.mark.parametrize("env_id, expected", [("Hopper-v5", "hopper_termination"), ("Pendulum-v1", None)])
+def test_termination_fn_is_chosen_from_the_env_id(tiny_kwargs, env_id, expected):
+    model = make_model(tiny_kwargs, env=env_id)
+    assert getattr(model.termination_fn, "__name__", None) == expected
+
+
+def test_main_entry_point(capsys):
+    from sb3_dcpu.__main__ import main
+
+    main(["--timesteps", "75", "--eval-episodes", "1"])
+    assert "deterministic evaluation over 1 episodes" in capsys.readouterr().out

@@ -1,0 +1,100 @@
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+from sb3_dcpu.ensemble_layers import EnsembleMLP
+
+
+def test_batched_ensemble_equals_per_member_loop():
+    th.manual_seed(0)
+    net = EnsembleMLP(4, 5, 3, [16, 16])
+    x = th.randn(4, 10, 5)
+    batched = net(x)
+    for e in range(4):
+        h = x[e]
+        for layer in net.net:
+            h = h @ layer.weight[e] + layer.bias[e] if hasattr(layer, "weight") else layer(h)
+        th.testing.assert_close(batched[e], h)
+    # A 2-D input is fed to every member.
+    th.testing.assert_close(net(x[0]), th.stack([net(x[0].expand(4, -1, -1))[e] for e in range(4)]))
+
+
+def _smooth_data(n: int, noise: float = 0.0, seed: int = 0):
+    gen = th.Generator().manual_seed(seed)
+    obs = th.rand(n, 2, generator=gen) * 4 - 2
+    actions = th.rand(n, 1, generator=gen) * 2 - 1
+    delta = th.stack([th.sin(obs[:, 0]) + 0.5 * actions[:, 0], 0.3 * obs[:, 1] * obs[:, 0]], dim=1)
+    next_obs = obs + delta + noise * th.randn(n, 2, generator=gen)
+    rewards = -(obs**2).sum(dim=1) - 0.1 * actions[:, 0] ** 2
+    return obs, actions, next_obs, rewards
+
+
+@pytest.mark.parametrize("model_type", ["deterministic", "probabilistic"])
+@pytest.mark.parametrize("bootstrap", [True, False])
+def test_ensemble_fits_a_known_smooth_function(model_type, bootstrap):
+    th.manual_seed(0)
+    model = DynamicsEnsemble(2, 1, ensemble_size=3, hidden_sizes=(64, 64), model_type=model_type)
+    data = _smooth_data(2000)
+    stats = model.fit(*data, max_epochs=60, patience=60, bootstrap=bootstrap)
+    assert bool(model.fitted)
+    obs, actions, next_obs, rewards = _smooth_data(500, seed=1)
+    with th.no_grad():
+        step = model.step(obs, actions, mode="mean")
+    # Errors are small relative to the spread of the targets (std of delta ~ 0.7, of reward ~ 1.9).
+    assert (step.next_obs - next_obs).abs().mean() < 0.1
+    assert (step.reward - rewards).abs().mean() < 0.2
+    assert stats["holdout_loss"] < 0.05
+    # Normalizers were fitted on the data.
+    assert model.input_std[0] == pytest.approx(4 / np.sqrt(12), rel=0.1)
+
+
+def test_holdout_early_stopping_stops():
+    th.manual_seed(0)
+    model = DynamicsEnsemble(2, 1, ensemble_size=2, hidden_sizes=(32,))
+    # Pure noise targets: the holdout loss cannot keep improving, so training stops early.
+    obs = th.randn(400, 2)
+    stats = model.fit(obs, th.randn(400, 1), obs + th.randn(400, 2), th.randn(400), max_epochs=200, patience=3)
+    assert stats["stopped_early"]
+    assert stats["epochs"] < 200
+
+
+def test_elites_are_the_best_members_and_used_for_prediction():
+    th.manual_seed(0)
+    model = DynamicsEnsemble(2, 1, ensemble_size=4, num_elites=2, hidden_sizes=(32,))
+    model.fit(*_smooth_data(500), max_epochs=5)
+    assert model.elite_indices.shape == (2,)
+    assert len(set(model.elite_indices.tolist())) == 2
+    obs, actions, _, _ = _smooth_data(64, seed=2)
+    with th.no_grad():
+        for mode in ("mean", "ensemble"):
+            step = model.step(obs, actions, mode=mode)
+            assert step.next_obs.shape == (64, 2) and step.reward.shape == (64,)
+        member = model.step(obs, actions, mode="member", member=3)
+        assert member.next_obs.shape == (64, 2)
+    with pytest.raises(ValueError, match="member=7"):
+        model.step(obs, actions, mode="member", member=7)
+    with pytest.raises(ValueError, match="mode='best'"):
+        model.step(obs, actions, mode="best")
+
+
+def test_predicted_states_are_clipped_to_the_real_range():
+    th.manual_seed(0)
+    model = DynamicsEnsemble(2, 1, ensemble_size=2, hidden_sizes=(16,))
+    obs, actions, next_obs, rewards = _smooth_data(200)
+    model.fit(obs, actions, next_obs, rewards, max_epochs=1)
+    with th.no_grad():
+        step = model.step(obs * 100, actions, mode="mean")
+    assert (step.next_obs >= model.obs_low).all() and (step.next_obs <= model.obs_high).all()
+
+
+def test_no_reward_head_with_known_reward():
+    model = DynamicsEnsemble(2, 1, ensemble_size=2, hidden_sizes=(16,), learn_reward=False)
+    model.fit(*_smooth_data(100), max_epochs=1)
+    with th.no_grad():
+        assert model.step(th.zeros(3, 2), th.zeros(3, 1)).reward is None
+
+
+def test_unknown_model_type_is_rejected():
+    with pytest.raises(ValueError, match="model_type='gp'"):
+        DynamicsEnsemble(2, 1, model_type="gp")

@@ -1,0 +1,93 @@
+import pytest
+import torch as th
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
+
+from sb3_dcpu.kl import diag_gaussian_kl
+from sb3_dcpu.trust_regions import (
+    AdaptiveTrustRegion,
+    FixedTrustRegion,
+    LinearTrustRegion,
+    NoTrustRegion,
+    ScheduleTrustRegion,
+    make_trust_region,
+)
+
+
+def test_closed_form_kl_matches_monte_carlo_of_squashed_gaussians():
+    th.manual_seed(0)
+    mean_p, log_std_p = th.tensor([[0.3, -0.5]]), th.tensor([[-0.2, 0.1]])
+    mean_q, log_std_q = th.tensor([[0.0, 0.2]]), th.tensor([[0.1, -0.3]])
+    p, q = SquashedDiagGaussianDistribution(2), SquashedDiagGaussianDistribution(2)
+    p.proba_distribution(mean_p.expand(200_000, -1), log_std_p.expand(200_000, -1))
+    q.proba_distribution(mean_q.expand(200_000, -1), log_std_q.expand(200_000, -1))
+    gaussian_actions = p.distribution.rsample()
+    actions = th.tanh(gaussian_actions)
+    # KL(p || q) = E_p[log p(a) - log q(a)] on the squashed actions.
+    monte_carlo = (p.log_prob(actions, gaussian_actions) - q.log_prob(actions, gaussian_actions)).mean()
+    closed_form = diag_gaussian_kl(mean_p, log_std_p, mean_q, log_std_q)
+    assert closed_form.item() == pytest.approx(monte_carlo.item(), rel=0.02)
+    assert diag_gaussian_kl(mean_p, log_std_p, mean_p, log_std_p).item() == pytest.approx(0.0, abs=1e-7)
+
+
+@pytest.mark.parametrize("kl, rises", [(0.5, True), (0.01, False)])
+def test_dual_variable_rises_when_kl_exceeds_eta_and_falls_otherwise(kl, rises):
+    region = FixedTrustRegion(0.1)
+    region.setup("local", th.device("cpu"), dual_learning_rate=0.01)
+    before = region.lambda_
+    for _ in range(20):
+        region.update_dual(th.tensor(kl))
+    assert (region.lambda_ > before) == rises
+    assert region.lambda_ != pytest.approx(before)
+
+
+def test_penalty_is_lambda_times_kl_and_constant_in_lambda():
+    region = FixedTrustRegion(0.1, init_lambda=2.0)
+    region.setup("local", th.device("cpu"), dual_learning_rate=0.01)
+    kl = th.tensor(0.3, requires_grad=True)
+    penalty = region.penalty(kl)
+    penalty.backward()
+    assert penalty.item() == pytest.approx(0.6)
+    assert kl.grad.item() == pytest.approx(2.0)
+    assert region.log_lambda.grad is None
+
+
+def test_unconstrained_has_no_dual_and_no_penalty():
+    region = NoTrustRegion()
+    region.setup("conservative", th.device("cpu"), dual_learning_rate=0.01)
+    assert region.log_lambda is None and region.current_eta() is None
+    assert region.penalty(th.tensor(5.0)).item() == 0.0
+    region.update_dual(th.tensor(5.0))
+    assert region.lambda_ == 0.0
+
+
+@pytest.mark.parametrize(
+    "spec, cls, eta",
+    [
+        (0.1, FixedTrustRegion, 0.1),
+        (0, FixedTrustRegion, 0.0),
+        (None, NoTrustRegion, None),
+        ("lin_0.2_0.0", LinearTrustRegion, 0.2),
+        (lambda progress: 0.05, ScheduleTrustRegion, 0.05),
+    ],
+)
+def test_make_trust_region_from_hyperparameters(spec, cls, eta):
+    region = make_trust_region(spec, "eta2")
+    assert isinstance(region, cls)
+    assert region.current_eta() == eta
+
+
+def test_adaptive_threshold_is_alpha_times_disagreement():
+    region = make_trust_region("adaptive", "eta2", alpha=2.0)
+    assert isinstance(region, AdaptiveTrustRegion)
+
+    class Model:
+        rollout_disagreement = 0.25
+
+    region.model = Model()
+    assert region.current_eta() == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("spec", [-0.1, "fast", "lin_a_b", True, [0.1]])
+def test_bad_trust_region_values_are_rejected(spec):
+    with pytest.raises(ValueError, match="eta1="):
+        make_trust_region(spec, "eta1")
