@@ -49,7 +49,7 @@ class DCPU(OffPolicyAlgorithm):
     :param policy: The policy model to use (``"MlpPolicy"`` or a :class:`DCPUPolicy` subclass).
     :param env: The environment to learn from (if registered in Gymnasium, can be str).
     :param learning_rate: Learning rate of the actors, critics and entropy coefficients
-        (a float or a schedule of the progress remaining).
+        (a float or a schedule of the progress remaining; 1e-3 as the paper's Table 1).
     :param buffer_size: Size of the real replay buffer.
     :param learning_starts: Real steps of uniformly random actions before learning starts.
     :param batch_size: Minibatch size of each SAC update.
@@ -118,7 +118,7 @@ class DCPU(OffPolicyAlgorithm):
         self,
         policy: str | type[DCPUPolicy],
         env: GymEnv | str,
-        learning_rate: float | Schedule = 3e-4,
+        learning_rate: float | Schedule = 1e-3,
         buffer_size: int = 1_000_000,
         learning_starts: int = 250,
         batch_size: int = 256,
@@ -252,7 +252,11 @@ class DCPU(OffPolicyAlgorithm):
         check("model_weight_decay", self.model_weight_decay >= 0, ">= 0")
         check("gamma", 0.0 <= self.gamma <= 1.0, "a float in [0, 1]")
         check("tau", 0.0 < self.tau <= 1.0, "a float in (0, 1]")
-        check("model_hidden_sizes", all(isinstance(w, int) and w >= 1 for w in self.model_hidden_sizes), "a sequence of ints >= 1")
+        check(
+            "model_hidden_sizes",
+            all(isinstance(w, int) and w >= 1 for w in self.model_hidden_sizes),
+            "a sequence of ints >= 1",
+        )
         check("gradient_steps", isinstance(self.gradient_steps, int) and self.gradient_steps >= -1, "an int >= -1")
         length = self.rollout_length
         if isinstance(length, int):
@@ -340,12 +344,26 @@ class DCPU(OffPolicyAlgorithm):
         )
         policy = self.policy
         self.local_sac = ConstrainedSAC(
-            "local", policy.actor_q, policy.actor_prev, policy.critic_q, policy.critic_q_target, self.local_trust_region, **sac_kwargs
+            "local",
+            policy.actor_q,
+            policy.actor_prev,
+            policy.critic_q,
+            policy.critic_q_target,
+            self.local_trust_region,
+            **sac_kwargs,
         )
         self.conservative_sac = ConstrainedSAC(
-            "conservative", policy.actor, policy.actor_q, policy.critic, policy.critic_target, self.conservative_trust_region, **sac_kwargs
+            "conservative",
+            policy.actor,
+            policy.actor_q,
+            policy.critic,
+            policy.critic_target,
+            self.conservative_trust_region,
+            **sac_kwargs,
         )
-        max_length = rollout_length_at(self.rollout_length, 0) if isinstance(self.rollout_length, int) else max(self.rollout_length[2:])
+        max_length = (
+            rollout_length_at(self.rollout_length, 0) if isinstance(self.rollout_length, int) else max(self.rollout_length[2:])
+        )
         capacity = self.rollout_batch_size * max_length * self.model_buffer_iterations
         self.local_buffer = ModelBuffer(capacity, obs_dim, action_dim, self.device)
         self.conservative_buffer = ModelBuffer(capacity, obs_dim, action_dim, self.device)

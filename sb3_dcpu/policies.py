@@ -44,7 +44,9 @@ class EnsembleCritic(BaseModel):
         n_critics: int = 2,
         share_features_extractor: bool = False,
     ) -> None:
-        super().__init__(observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images)
+        super().__init__(
+            observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
+        )
         self.share_features_extractor = share_features_extractor
         self.n_critics = n_critics
         self.q_net = EnsembleMLP(n_critics, features_dim + get_action_dim(action_space), 1, net_arch, activation_fn)

@@ -124,7 +124,8 @@ class FixedTrustRegion(TrustRegion):
 class ScheduleTrustRegion(TrustRegion):
     """
     A threshold that follows a schedule of the training progress (SB3's convention:
-    ``progress_remaining`` goes from 1 at the start of ``learn`` to 0 at its end).
+    ``progress_remaining`` goes from 1 at the start of ``learn`` to 0 at its end). It is
+    updated by the callback hooks, at the start of training and after every collection.
 
     :param schedule: ``progress_remaining -> eta``.
     :param init_lambda: Initial value of the dual variable.
@@ -133,10 +134,19 @@ class ScheduleTrustRegion(TrustRegion):
     def __init__(self, schedule: Callable[[float], float], init_lambda: float = 1.0) -> None:
         super().__init__(init_lambda)
         self.schedule = schedule
+        self._eta = self._eta_at(1.0)
+
+    def _eta_at(self, progress_remaining: float) -> float:
+        return max(0.0, float(self.schedule(progress_remaining)))
+
+    def _on_training_start(self) -> None:
+        self._eta = self._eta_at(self.model._current_progress_remaining)
+
+    def _on_rollout_end(self) -> None:
+        self._eta = self._eta_at(self.model._current_progress_remaining)
 
     def current_eta(self) -> float:
-        progress = 1.0 if self.model is None else self.model._current_progress_remaining
-        return max(0.0, float(self.schedule(progress)))
+        return self._eta
 
 
 class LinearTrustRegion(ScheduleTrustRegion):
@@ -176,7 +186,7 @@ class AdaptiveTrustRegion(TrustRegion):
         self.alpha = float(alpha)
 
     def current_eta(self) -> float | None:
-        omega = None if self.model is None else self.model.rollout_disagreement
+        omega = None if self.model is None else getattr(self.model, "rollout_disagreement", None)
         return None if omega is None else self.alpha * omega
 
 

@@ -142,7 +142,11 @@ def test_same_seed_same_run(tiny_kwargs):
 def test_eval_and_checkpoint_callbacks(tiny_kwargs, tmp_path):
     model = make_model(tiny_kwargs)
     eval_callback = EvalCallback(
-        make_vec_env(ENV_ID, seed=5), eval_freq=50, n_eval_episodes=1, log_path=str(tmp_path), best_model_save_path=str(tmp_path)
+        make_vec_env(ENV_ID, seed=5),
+        eval_freq=50,
+        n_eval_episodes=1,
+        log_path=str(tmp_path),
+        best_model_save_path=str(tmp_path),
     )
     checkpoint = CheckpointCallback(save_freq=75, save_path=str(tmp_path), save_replay_buffer=True)
     model.learn(150, callback=[eval_callback, checkpoint])
@@ -290,7 +294,9 @@ def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rol
     model.save(tmp_path / "m")
     loaded = DCPU.load(tmp_path / "m")
     obs = np.stack([model.observation_space.sample() for _ in range(5)])
-    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6)
+    np.testing.assert_allclose(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6
+    )
     if eta2 == "adaptive":
         assert model.conservative_trust_region.current_eta() == pytest.approx(model.rollout_disagreement)
 

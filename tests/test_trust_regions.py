@@ -91,3 +91,26 @@ def test_adaptive_threshold_is_alpha_times_disagreement():
 def test_bad_trust_region_values_are_rejected(spec):
     with pytest.raises(ValueError, match="eta1="):
         make_trust_region(spec, "eta1")
+
+
+def test_linear_schedule_follows_training_progress(tiny_kwargs):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_dcpu import DCPU
+
+    class RecordEta(BaseCallback):
+        etas: list[float] = []
+
+        def _on_rollout_start(self) -> None:
+            self.etas.append(self.model.conservative_trust_region.current_eta())
+
+        def _on_step(self) -> bool:
+            return True
+
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, eta2="lin_0.2_0.0", **tiny_kwargs)
+    assert model.conservative_trust_region.current_eta() == pytest.approx(0.2)
+    recorder = RecordEta()
+    model.learn(200, callback=recorder)
+    # Set by the hooks: 0.2 at the start, then 0.2 * (1 - steps / 200) after each 25-step collection.
+    assert recorder.etas == pytest.approx([0.2 * (1 - k * 25 / 200) for k in range(8)])
+    assert model.conservative_trust_region.current_eta() == pytest.approx(0.0)

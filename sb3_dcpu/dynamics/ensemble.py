@@ -50,6 +50,15 @@ class DynamicsEnsemble(nn.Module):
     :param activation_fn: Hidden activation (Swish/SiLU in the paper).
     """
 
+    input_mean: th.Tensor
+    input_std: th.Tensor
+    target_mean: th.Tensor
+    target_std: th.Tensor
+    obs_low: th.Tensor
+    obs_high: th.Tensor
+    elite_indices: th.Tensor
+    fitted: th.Tensor
+
     def __init__(
         self,
         obs_dim: int,
@@ -76,7 +85,9 @@ class DynamicsEnsemble(nn.Module):
         in_dim = obs_dim + action_dim
         self.out_dim = obs_dim + int(learn_reward)
         probabilistic = model_type == "probabilistic"
-        self.net = EnsembleMLP(ensemble_size, in_dim, self.out_dim * (2 if probabilistic else 1), list(hidden_sizes), activation_fn)
+        self.net = EnsembleMLP(
+            ensemble_size, in_dim, self.out_dim * (2 if probabilistic else 1), list(hidden_sizes), activation_fn
+        )
         if probabilistic:
             # Learned soft bounds of the log-variance (PETS, Chua et al. 2018).
             self.max_logvar = nn.Parameter(th.full((ensemble_size, 1, self.out_dim), 0.5))
@@ -236,7 +247,7 @@ class DynamicsEnsemble(nn.Module):
         best_loss = self._holdout_mse(holdout_inputs, holdout_targets)
         best_state = self._member_state()
         epochs_since_improvement, epoch, train_losses = 0, 0, th.zeros(E)
-        for epoch in itertools.count(1) if max_epochs is None else range(1, max_epochs + 1):
+        for epoch in itertools.count(1) if max_epochs is None else range(1, max_epochs + 1):  # noqa: B007 (read after)
             order = member_idx.gather(1, th.argsort(th.rand(E, n_train, device=obs.device), dim=1))
             epoch_losses = []
             for lo in range(0, n_train, batch_size):

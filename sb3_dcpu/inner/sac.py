@@ -89,7 +89,7 @@ class ConstrainedSAC:
             batch = sample()
             # One actor pass gives the action, its log-probability and the trust-region KL.
             mean, log_std, _ = self.actor.get_action_dist_params(batch.observations)
-            actions_pi, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)
+            actions_pi, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)  # type: ignore[call-arg]
             log_prob = log_prob.reshape(-1, 1)
 
             if self.log_ent_coef is not None and self.ent_coef_optimizer is not None:
