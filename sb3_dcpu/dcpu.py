@@ -1,5 +1,8 @@
 """DCPU: Dual Conservative Policy Update (Zhang), a model-based off-policy algorithm for SB3."""
 
+import io
+import pathlib
+import zipfile
 from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
@@ -12,6 +15,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
+from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
@@ -22,6 +26,26 @@ from sb3_dcpu.rollouts import ModelBuffer, RewardFn, RolloutLength, branched_rol
 from sb3_dcpu.trust_regions import TrustRegionSpec, make_trust_region
 
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
+
+
+def _check_model_zip(path: pathlib.Path) -> None:
+    """Raise a ``ValueError`` naming the file if it is not a complete SB3 model zip."""
+    if not path.exists() and path.with_suffix(".zip").exists():
+        path = path.with_suffix(".zip")  # SB3 appends the suffix too
+    if not path.exists():
+        raise ValueError(f"No model file at {path}: give the path of a .zip written by DCPU.save().")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            broken = archive.testzip()
+            names = set(archive.namelist())
+    except (zipfile.BadZipFile, OSError, EOFError) as error:
+        raise ValueError(f"{path} is not a readable zip file ({error}): it is truncated or corrupted. Load another copy.") from error
+    if broken is not None:
+        raise ValueError(f"{path} is corrupted (member {broken!r} fails its checksum). Load another copy.")
+    missing = {"data", "policy.pth"} - names
+    if missing:
+        raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
+EXPLORATION_MODES = ("dcpu", "greedy", "psrl")
 
 
 class DCPU(OffPolicyAlgorithm):
@@ -65,13 +89,23 @@ class DCPU(OffPolicyAlgorithm):
     :param ent_coef: Entropy coefficient of both SAC procedures (``"auto"`` to learn it,
         ``"auto_0.1"`` to learn it from 0.1, or a float).
     :param target_entropy: Target entropy when learning it (``"auto"``: ``-dim(A)``).
+    :param exploration: How the policy is updated on the model (the data collection and model
+        learning are the same for all): ``"dcpu"`` (the dual conservative update, Algorithm 8),
+        ``"greedy"`` (Algorithm 5: one unconstrained SAC update on rollouts whose transitions
+        come from random elite members, MBPO style), or ``"psrl"`` (Algorithm 7: one member
+        drawn per iteration, the policy optimized under that member alone, unconstrained).
+    :param local_update: Ablation of ``"dcpu"``: ``False`` skips the locally greedy update
+        (conservative update only, from pi_{t-1}).
+    :param conservative_update: Ablation of ``"dcpu"``: ``False`` skips the conservative
+        exploration update (locally greedy update only; q_t is executed).
     :param eta1: Trust region of the locally greedy update, ``KL(q || pi_{t-1}) <= eta1``:
         a float, ``"adaptive"``, ``"lin_<start>_<end>"``, a callable of the progress
         remaining, a :class:`~sb3_dcpu.trust_regions.TrustRegion`, or ``None`` (no constraint).
+        ``"auto"``: 0.1 (the paper's value) when the update runs.
     :param eta2: Trust region of the conservative exploration update,
         ``KL(pi || q_t) <= eta2``; same forms as ``eta1``. ``"adaptive"`` is Corollary 1's
         ``eta2 = eta2_alpha * omega`` with omega the ensemble disagreement along the policy's
-        model rollouts.
+        model rollouts. ``"auto"``: 0.1 when the update runs.
     :param eta2_alpha: Coefficient alpha of the adaptive threshold.
     :param dual_learning_rate: Adam learning rate of the (log) dual variables.
     :param ensemble_size: Number of dynamics members E.
@@ -131,8 +165,11 @@ class DCPU(OffPolicyAlgorithm):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         ent_coef: str | float = "auto",
         target_entropy: str | float = "auto",
-        eta1: TrustRegionSpec = 0.1,
-        eta2: TrustRegionSpec = 0.1,
+        exploration: str = "dcpu",
+        local_update: bool = True,
+        conservative_update: bool = True,
+        eta1: TrustRegionSpec = "auto",
+        eta2: TrustRegionSpec = "auto",
         eta2_alpha: float = 1.0,
         dual_learning_rate: float = 3e-3,
         ensemble_size: int = 5,
@@ -187,6 +224,9 @@ class DCPU(OffPolicyAlgorithm):
         )
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
+        self.exploration = exploration
+        self.local_update = local_update
+        self.conservative_update = conservative_update
         self.eta1 = eta1
         self.eta2 = eta2
         self.eta2_alpha = eta2_alpha
@@ -213,10 +253,8 @@ class DCPU(OffPolicyAlgorithm):
         self.rollout_disagreement: float | None = None
         self._last_model_fit_step: int | None = None
         self._validate_hyperparameters()
-        if self.env is not None:
-            self._check_spaces(self.observation_space, self.action_space)
-            if termination_fn == "auto":
-                self.termination_fn = termination_fn_for(self._env_name())
+        if self.env is not None and termination_fn == "auto":
+            self.termination_fn = termination_fn_for(self._env_name())
         if _init_setup_model:
             self._setup_model()
 
@@ -277,9 +315,56 @@ class DCPU(OffPolicyAlgorithm):
             raise ValueError(f"termination_fn={self.termination_fn!r} must be 'auto', None or a callable.")
         if self.reward_fn is not None and not callable(self.reward_fn):
             raise ValueError(f"reward_fn={self.reward_fn!r} must be None or a callable (obs, action, next_obs) -> reward.")
+        self._resolve_update_structure()
         # Builds (and so validates) the trust regions once; _setup_model builds the ones used.
         make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         make_trust_region(self.eta2, "eta2", self.eta2_alpha)
+
+    def _resolve_update_structure(self) -> None:
+        """Check that exploration mode, ablations and thresholds fit together; resolve ``"auto"``."""
+        if self.exploration not in EXPLORATION_MODES:
+            raise ValueError(f"exploration={self.exploration!r} is not supported: use one of {EXPLORATION_MODES}.")
+        if self.exploration != "dcpu":
+            for name in ("local_update", "conservative_update"):
+                if not getattr(self, name):
+                    raise ValueError(
+                        f"{name}=False is an ablation of exploration='dcpu'; exploration={self.exploration!r} "
+                        "has a single policy update. Use exploration='dcpu' or leave it True."
+                    )
+        elif not (self.local_update or self.conservative_update):
+            raise ValueError(
+                "local_update=False and conservative_update=False leave DCPU no policy update: keep at least one, "
+                "or use exploration='greedy' for an unconstrained update."
+            )
+        for name, runs in (("eta1", self._runs_local_update), ("eta2", self._runs_conservative_update)):
+            value = getattr(self, name)
+            if isinstance(value, str) and value == "auto":
+                setattr(self, name, 0.1 if runs and self.exploration == "dcpu" else None)
+            elif self.exploration != "dcpu":
+                raise ValueError(
+                    f"{name}={value!r} has no effect with exploration={self.exploration!r}, whose policy update is "
+                    "unconstrained (paper, Algorithms 5 and 7): leave it unset, or use exploration='dcpu'."
+                )
+            elif not runs:
+                ablation = "local_update" if name == "eta1" else "conservative_update"
+                raise ValueError(f"{name}={value!r} has no effect with {ablation}=False: leave it unset.")
+
+    @property
+    def _runs_local_update(self) -> bool:
+        return self.exploration == "dcpu" and self.local_update
+
+    @property
+    def _runs_conservative_update(self) -> bool:
+        # greedy and psrl run their single update through the conservative procedure's networks.
+        return self.exploration != "dcpu" or self.conservative_update
+
+    @staticmethod
+    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+        # Every env given to DCPU (construction, set_env, load) passes here first, before SB3's
+        # own checks and before any model is built: reject unsupported spaces with a clear error.
+        vec_env = OffPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper)
+        DCPU._check_spaces(vec_env.observation_space, vec_env.action_space)
+        return vec_env
 
     @staticmethod
     def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:
@@ -332,7 +417,9 @@ class DCPU(OffPolicyAlgorithm):
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
         self.local_trust_region.setup("local", self.device, self.dual_learning_rate)
-        self.conservative_trust_region.setup("conservative", self.device, self.dual_learning_rate)
+        # greedy and psrl log their single update under their own name.
+        update_name = "conservative" if self.exploration == "dcpu" else self.exploration
+        self.conservative_trust_region.setup(update_name, self.device, self.dual_learning_rate)
 
         sac_kwargs: dict[str, Any] = dict(
             gamma=self.gamma,
@@ -353,9 +440,10 @@ class DCPU(OffPolicyAlgorithm):
             **sac_kwargs,
         )
         self.conservative_sac = ConstrainedSAC(
-            "conservative",
+            update_name,
             policy.actor,
-            policy.actor_q,
+            # greedy/psrl: the KL to pi_{t-1} is only logged (how far one iteration moves).
+            policy.actor_q if self.exploration == "dcpu" else policy.actor_prev,
             policy.critic,
             policy.critic_target,
             self.conservative_trust_region,
@@ -461,6 +549,22 @@ class DCPU(OffPolicyAlgorithm):
             progress_bar=progress_bar,
         )
 
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfDCPU],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfDCPU:
+        """SB3's ``load``, after checking that ``path`` is a complete model zip."""
+        if isinstance(path, str | pathlib.Path):
+            _check_model_zip(pathlib.Path(path))
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+
     def _real_transitions(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """All real transitions of the replay buffer, flattened over envs."""
         rb = self.replay_buffer
@@ -490,7 +594,7 @@ class DCPU(OffPolicyAlgorithm):
     def _unscale_action(self, actions: th.Tensor) -> th.Tensor:
         return self._action_low + 0.5 * (actions + 1.0) * (self._action_high - self._action_low)
 
-    def _model_rollouts(self, actor: nn.Module, buffer: ModelBuffer, mode: str) -> float:
+    def _model_rollouts(self, actor: nn.Module, buffer: ModelBuffer, mode: str, member: int | None = None) -> float:
         start_obs = self.replay_buffer.sample(self.rollout_batch_size).observations
         length = rollout_length_at(self.rollout_length, self.num_timesteps)
         self.logger.record("model/rollout_length", length)
@@ -501,6 +605,7 @@ class DCPU(OffPolicyAlgorithm):
             length,
             buffer,
             mode=mode,
+            member=member,
             reward_fn=self.reward_fn,
             termination_fn=self.termination_fn,  # type: ignore[arg-type]
             unscale_action=self._unscale_action,
@@ -525,18 +630,27 @@ class DCPU(OffPolicyAlgorithm):
         if due or not bool(self.dynamics.fitted):
             self._fit_dynamics()
         policy = self.policy
-        # pi_{t-1} is frozen; q starts from it (locally greedy update under the mean model).
-        policy.actor_prev.load_state_dict(policy.actor.state_dict())
-        policy.actor_q.load_state_dict(policy.actor.state_dict())
-        self._model_rollouts(policy.actor_q, self.local_buffer, mode="mean")
-        self.local_sac.update(self._batch_sampler(self.local_buffer, batch_size), gradient_steps, self.logger)
-        # pi starts from q_t (conservative exploration update under the ensemble).
-        policy.actor.load_state_dict(policy.actor_q.state_dict())
-        self.rollout_disagreement = self._model_rollouts(policy.actor, self.conservative_buffer, mode="ensemble")
-        self.conservative_sac.update(self._batch_sampler(self.conservative_buffer, batch_size), gradient_steps, self.logger)
+        policy.actor_prev.load_state_dict(policy.actor.state_dict())  # pi_{t-1}, frozen
+        if self.exploration == "dcpu":
+            # Locally greedy update: q starts from pi_{t-1}, under the mean model.
+            policy.actor_q.load_state_dict(policy.actor.state_dict())
+            if self.local_update:
+                self._model_rollouts(policy.actor_q, self.local_buffer, mode="mean")
+                self.local_sac.update(self._batch_sampler(self.local_buffer, batch_size), gradient_steps, self.logger)
+            # Conservative exploration update: pi starts from q_t, under the ensemble.
+            policy.actor.load_state_dict(policy.actor_q.state_dict())
+            mode, member = "ensemble", None
+        elif self.exploration == "greedy":
+            mode, member = "ensemble", None
+        else:  # psrl: Thompson sampling of one member per iteration
+            mode, member = "member", int(np.random.randint(self.ensemble_size))
+            self.logger.record("psrl/member", member)
+        if self._runs_conservative_update:
+            self.rollout_disagreement = self._model_rollouts(policy.actor, self.conservative_buffer, mode=mode, member=member)
+            self.conservative_sac.update(self._batch_sampler(self.conservative_buffer, batch_size), gradient_steps, self.logger)
+            self.logger.record("model/disagreement", self.rollout_disagreement)
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("model/disagreement", self.rollout_disagreement)
         self.logger.record("model/local_buffer_size", self.local_buffer.size)
         self.logger.record("model/conservative_buffer_size", self.conservative_buffer.size)

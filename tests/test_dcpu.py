@@ -273,6 +273,7 @@ def test_vec_normalize_is_rejected_before_training(tiny_kwargs):
         ("rollout_batch_size", 0, "rollout_batch_size=0"),
         ("model_holdout_ratio", 1.0, "model_holdout_ratio=1.0"),
         ("termination_fn", "hopper", "termination_fn='hopper'"),
+        ("exploration", "ofu-ish", "exploration='ofu-ish'"),
     ],
 )
 def test_invalid_hyperparameters_raise_value_error(tiny_kwargs, name, value, match):
@@ -299,6 +300,58 @@ def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rol
     )
     if eta2 == "adaptive":
         assert model.conservative_trust_region.current_eta() == pytest.approx(model.rollout_disagreement)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(local_update=False, conservative_update=False), "no policy update"),
+        (dict(exploration="psrl", eta2=0.1), "eta2=0.1 has no effect with exploration='psrl'"),
+        (dict(exploration="greedy", eta1=0.05), "eta1=0.05 has no effect with exploration='greedy'"),
+        (dict(exploration="greedy", local_update=False), "local_update=False is an ablation"),
+        (dict(local_update=False, eta1=0.2), "eta1=0.2 has no effect with local_update=False"),
+        (dict(conservative_update=False, eta2="adaptive"), "eta2='adaptive' has no effect with conservative_update=False"),
+    ],
+)
+def test_combinations_that_make_no_sense_are_rejected(tiny_kwargs, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_model(tiny_kwargs, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, prefixes, eta1, eta2",
+    [
+        (dict(), ("local", "conservative"), 0.1, 0.1),
+        (dict(local_update=False), ("conservative",), None, 0.1),
+        (dict(conservative_update=False), ("local",), 0.1, None),
+        (dict(exploration="greedy"), ("greedy",), None, None),
+        (dict(exploration="psrl"), ("psrl",), None, None),
+    ],
+)
+def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, kwargs, prefixes, eta1, eta2):
+    from stable_baselines3.common.logger import configure
+
+    model = make_model(tiny_kwargs, **kwargs)
+    assert (model.eta1, model.eta2) == (eta1, eta2)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(420, log_interval=1)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    logged = {key.split("/")[0] for key in header if key.endswith("/actor_loss")}
+    assert logged == set(prefixes)
+    if model.exploration == "psrl":
+        assert "psrl/member" in header
+    model.save(tmp_path / "m")
+    loaded = DCPU.load(tmp_path / "m")
+    assert (loaded.exploration, loaded.eta1, loaded.eta2) == (model.exploration, eta1, eta2)
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 3)).astype(np.float32)
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6)
+
+
+def test_local_only_ablation_executes_q(tiny_kwargs):
+    model = make_model(tiny_kwargs, conservative_update=False)
+    model.learn(100)
+    for p, q in zip(model.policy.actor.parameters(), model.policy.actor_q.parameters(), strict=True):
+        th.testing.assert_close(p, q)
 
 
 def test_known_reward_and_termination_functions_are_used(tiny_kwargs):
