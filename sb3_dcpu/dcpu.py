@@ -39,12 +39,16 @@ def _check_model_zip(path: pathlib.Path) -> None:
             broken = archive.testzip()
             names = set(archive.namelist())
     except (zipfile.BadZipFile, OSError, EOFError) as error:
-        raise ValueError(f"{path} is not a readable zip file ({error}): it is truncated or corrupted. Load another copy.") from error
+        raise ValueError(
+            f"{path} is not a readable zip file ({error}): it is truncated or corrupted. Load another copy."
+        ) from error
     if broken is not None:
         raise ValueError(f"{path} is corrupted (member {broken!r} fails its checksum). Load another copy.")
     missing = {"data", "policy.pth"} - names
     if missing:
         raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
+
+
 EXPLORATION_MODES = ("dcpu", "greedy", "psrl")
 
 
@@ -647,7 +651,9 @@ class DCPU(OffPolicyAlgorithm):
             self.logger.record("psrl/member", member)
         if self._runs_conservative_update:
             self.rollout_disagreement = self._model_rollouts(policy.actor, self.conservative_buffer, mode=mode, member=member)
-            self.conservative_sac.update(self._batch_sampler(self.conservative_buffer, batch_size), gradient_steps, self.logger)
+            self.conservative_sac.update(
+                self._batch_sampler(self.conservative_buffer, batch_size), gradient_steps, self.logger
+            )
             self.logger.record("model/disagreement", self.rollout_disagreement)
 
         self._n_updates += gradient_steps

@@ -344,7 +344,9 @@ def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, kwargs, prefixes
     loaded = DCPU.load(tmp_path / "m")
     assert (loaded.exploration, loaded.eta1, loaded.eta2) == (model.exploration, eta1, eta2)
     obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 3)).astype(np.float32)
-    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6)
+    np.testing.assert_allclose(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6
+    )
 
 
 def test_local_only_ablation_executes_q(tiny_kwargs):
