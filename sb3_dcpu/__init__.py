@@ -1,6 +1,7 @@
 """sb3-dcpu: Dual Conservative Policy Update, a model-based RL algorithm for Stable-Baselines3."""
 
 from sb3_dcpu.dcpu import DCPU
+from sb3_dcpu.envs import register_envs
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
 from sb3_dcpu.trust_regions import (
     AdaptiveTrustRegion,
@@ -12,6 +13,8 @@ from sb3_dcpu.trust_regions import (
 )
 
 __version__ = "0.1.0"
+
+register_envs()
 
 __all__ = [
     "DCPU",

@@ -127,6 +127,10 @@ class DCPU(OffPolicyAlgorithm):
         and elite selection.
     :param model_bootstrap: Bootstrap each member's data (else each member sees all data
         in its own order).
+    :param calibrate: Recalibrate the ensemble's predictive std on the holdout split after each
+        fit (Kuleshov et al. 2018, a per-output temperature minimizing the squared calibration
+        error over quantiles); the temperature scales each member's deviation from the ensemble
+        mean in rollouts and the disagreement omega.
     :param model_train_freq: Real steps between two fits of the ensemble.
     :param rollout_batch_size: Model rollouts started per procedure and iteration.
     :param rollout_length: Model rollout length: an int, or MBPO's linear schedule
@@ -187,6 +191,7 @@ class DCPU(OffPolicyAlgorithm):
         model_patience: int = 5,
         model_holdout_ratio: float = 0.1,
         model_bootstrap: bool = True,
+        calibrate: bool = False,
         model_train_freq: int = 250,
         rollout_batch_size: int = 1000,
         rollout_length: RolloutLength = 1,
@@ -246,6 +251,7 @@ class DCPU(OffPolicyAlgorithm):
         self.model_patience = model_patience
         self.model_holdout_ratio = model_holdout_ratio
         self.model_bootstrap = model_bootstrap
+        self.calibrate = calibrate
         self.model_train_freq = model_train_freq
         self.rollout_batch_size = rollout_batch_size
         self.rollout_length = rollout_length
@@ -587,6 +593,7 @@ class DCPU(OffPolicyAlgorithm):
             patience=self.model_patience,
             holdout_ratio=self.model_holdout_ratio,
             bootstrap=self.model_bootstrap,
+            calibrate=self.calibrate,
         )
         self._last_model_fit_step = self.num_timesteps
         self.logger.record("model/train_loss", stats["train_loss"])
@@ -594,6 +601,9 @@ class DCPU(OffPolicyAlgorithm):
         self.logger.record("model/epochs", stats["epochs"])
         self.logger.record("model/fit_seconds", stats["seconds"])
         self.logger.record("model/n_train", stats["n_train"])
+        for key in ("calibration_error_before", "calibration_error_after"):
+            if key in stats:
+                self.logger.record(f"model/{key}", stats[key])
 
     def _unscale_action(self, actions: th.Tensor) -> th.Tensor:
         return self._action_low + 0.5 * (actions + 1.0) * (self._action_high - self._action_low)

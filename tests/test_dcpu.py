@@ -282,15 +282,17 @@ def test_invalid_hyperparameters_raise_value_error(tiny_kwargs, name, value, mat
 
 
 @pytest.mark.parametrize(
-    "eta1, eta2, model_type, rollout_length",
+    "eta1, eta2, model_type, rollout_length, calibrate",
     [
-        (0.1, "adaptive", "deterministic", 1),
-        (None, None, "probabilistic", (50, 100, 1, 3)),
-        ("lin_0.2_0.05", 0.05, "deterministic", 2),
+        (0.1, "adaptive", "deterministic", 1, True),
+        (None, None, "probabilistic", (50, 100, 1, 3), True),
+        ("lin_0.2_0.05", 0.05, "deterministic", 2, False),
     ],
 )
-def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rollout_length):
-    model = make_model(tiny_kwargs, eta1=eta1, eta2=eta2, model_type=model_type, rollout_length=rollout_length)
+def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rollout_length, calibrate):
+    model = make_model(
+        tiny_kwargs, eta1=eta1, eta2=eta2, model_type=model_type, rollout_length=rollout_length, calibrate=calibrate
+    )
     model.learn(125)
     model.save(tmp_path / "m")
     loaded = DCPU.load(tmp_path / "m")
@@ -300,6 +302,9 @@ def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rol
     )
     if eta2 == "adaptive":
         assert model.conservative_trust_region.current_eta() == pytest.approx(model.rollout_disagreement)
+    if calibrate:
+        assert not th.equal(model.dynamics.calibration_scale, th.ones_like(model.dynamics.calibration_scale))
+        th.testing.assert_close(loaded.dynamics.calibration_scale, model.dynamics.calibration_scale)
 
 
 @pytest.mark.parametrize(

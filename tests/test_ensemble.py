@@ -98,3 +98,53 @@ def test_no_reward_head_with_known_reward():
 def test_unknown_model_type_is_rejected():
     with pytest.raises(ValueError, match="model_type='gp'"):
         DynamicsEnsemble(2, 1, model_type="gp")
+
+
+def _noisy_data(n: int, seed: int, noise: float = 0.3):
+    return _smooth_data(n, noise=noise, seed=seed)
+
+
+def _coverage(model: DynamicsEnsemble, data, level_z: float = 1.6449) -> float:
+    """Fraction of held-out normalized targets inside the central 90% predictive interval."""
+    obs, actions, next_obs, rewards = data
+    targets = th.cat([next_obs - obs, rewards.reshape(-1, 1)], dim=1)
+    targets = (targets - model.target_mean) / model.target_std
+    with th.no_grad():
+        center, std = model.predictive(model.normalize_inputs(obs, actions))
+    # The two state dimensions carry the known noise; the reward is noise-free.
+    inside = ((targets - center).abs() <= level_z * std)[:, :2]
+    return float(inside.float().mean())
+
+
+def _holdout_tensors(model: DynamicsEnsemble, data):
+    obs, actions, next_obs, rewards = data
+    targets = th.cat([next_obs - obs, rewards.reshape(-1, 1)], dim=1)
+    return model.normalize_inputs(obs, actions), (targets - model.target_mean) / model.target_std
+
+
+@pytest.mark.parametrize("confidence", ["over", "under"])
+def test_recalibrated_intervals_cover_the_stated_fraction(confidence):
+    th.manual_seed(0)
+    model_type = "deterministic" if confidence == "over" else "probabilistic"
+    model = DynamicsEnsemble(2, 1, ensemble_size=5, hidden_sizes=(64, 64), model_type=model_type)
+    model.fit(*_noisy_data(3000, seed=0), max_epochs=40, patience=10)
+    if confidence == "under":
+        # Inflate every predicted variance on purpose: log-variance at least log(9) above the fit.
+        with th.no_grad():
+            model.min_logvar.fill_(1.5)
+            model.max_logvar.fill_(3.0)
+    calibration_data, test_data = _noisy_data(2000, seed=1), _noisy_data(2000, seed=2)
+    before = _coverage(model, test_data)
+    # Deterministic members agree far more than the noise warrants: over-confident intervals.
+    assert before < 0.7 if confidence == "over" else before > 0.99
+    error_before, error_after = model.calibrate(*_holdout_tensors(model, calibration_data))
+    assert error_after < error_before
+    assert 0.85 <= _coverage(model, test_data) <= 0.95
+
+
+def test_fit_with_calibration_reports_errors():
+    th.manual_seed(0)
+    model = DynamicsEnsemble(2, 1, ensemble_size=3, hidden_sizes=(32,))
+    stats = model.fit(*_noisy_data(500, seed=0), max_epochs=5, calibrate=True)
+    assert stats["calibration_error_after"] <= stats["calibration_error_before"]
+    assert not th.equal(model.calibration_scale, th.ones_like(model.calibration_scale))

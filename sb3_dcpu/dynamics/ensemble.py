@@ -58,6 +58,7 @@ class DynamicsEnsemble(nn.Module):
     obs_high: th.Tensor
     elite_indices: th.Tensor
     fitted: th.Tensor
+    calibration_scale: th.Tensor
 
     def __init__(
         self,
@@ -100,6 +101,8 @@ class DynamicsEnsemble(nn.Module):
         self.register_buffer("obs_high", th.full((obs_dim,), math.inf))
         self.register_buffer("elite_indices", th.arange(num_elites))
         self.register_buffer("fitted", th.zeros((), dtype=th.bool))
+        # Per-output temperature of the predictive std, fitted by ``calibrate`` (1: uncalibrated).
+        self.register_buffer("calibration_scale", th.ones(self.out_dim))
         self.optimizer = th.optim.Adam(self.parameters(), lr=learning_rate, weight_decay=weight_decay)
 
     # ------------------------------------------------------------------ prediction
@@ -134,19 +137,22 @@ class DynamicsEnsemble(nn.Module):
         all_mean, all_logvar = self(self.normalize_inputs(obs, actions))
         elites = self.elite_indices
         mean = all_mean[elites]
-        disagreement = mean.std(dim=0).mean() if len(elites) > 1 else mean.new_zeros(())
+        center = mean.mean(dim=0)
+        scale = self.calibration_scale
+        disagreement = (mean.std(dim=0) * scale).mean() if len(elites) > 1 else mean.new_zeros(())
         batch = obs.shape[0]
         rows = th.arange(batch, device=obs.device)
         if mode == "mean":
-            target = mean.mean(dim=0)
-        elif mode == "ensemble":
-            chosen = elites[th.randint(len(elites), (batch,), device=obs.device)]
-            target = self._sample(all_mean, all_logvar, chosen, rows)
-        elif mode == "member":
-            if member is None or not 0 <= member < self.ensemble_size:
+            target = center
+        elif mode in ("ensemble", "member"):
+            if mode == "ensemble":
+                chosen = elites[th.randint(len(elites), (batch,), device=obs.device)]
+            elif member is None or not 0 <= member < self.ensemble_size:
                 raise ValueError(f"member={member!r} is not a member index in [0, {self.ensemble_size}).")
-            chosen = th.full((batch,), member, device=obs.device, dtype=th.long)
-            target = self._sample(all_mean, all_logvar, chosen, rows)
+            else:
+                chosen = th.full((batch,), member, device=obs.device, dtype=th.long)
+            # The calibration temperature scales the deviation from the ensemble mean.
+            target = center + scale * (self._sample(all_mean, all_logvar, chosen, rows) - center)
         else:
             raise ValueError(f"mode={mode!r} is not a prediction mode: use 'mean', 'ensemble' or 'member'.")
         target = target * self.target_std + self.target_mean
@@ -161,6 +167,40 @@ class DynamicsEnsemble(nn.Module):
         if logvar is not None:
             target = target + th.randn_like(target) * (0.5 * logvar[members, rows]).exp()
         return target
+
+    def predictive(self, normalized_inputs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        The ensemble's Gaussian predictive distribution by moment matching over the elites
+        (``var = mean(sigma_e^2 + mu_e^2) - mean(mu_e)^2``), in normalized target units, with
+        the calibration temperature applied.
+
+        :return: mean and std, each ``[batch, out]``.
+        """
+        mean, logvar = self(normalized_inputs)
+        mean = mean[self.elite_indices]
+        second_moment = mean**2 if logvar is None else mean**2 + logvar[self.elite_indices].exp()
+        center = mean.mean(dim=0)
+        var = (second_moment.mean(dim=0) - center**2).clamp_min(1e-12)
+        return center, var.sqrt() * self.calibration_scale
+
+    @th.no_grad()
+    def calibrate(self, normalized_inputs: th.Tensor, normalized_targets: th.Tensor) -> tuple[float, float]:
+        """
+        Recalibrate the predictive std (Kuleshov et al. 2018, the per-dimension temperature
+        variant): for each output dimension, choose the scale of the std that minimizes the
+        squared calibration error over quantile levels 0.05, 0.10, ..., 0.95 on held-out data.
+
+        :return: The mean calibration error before and after.
+        """
+        self.calibration_scale.fill_(1.0)
+        center, std = self.predictive(normalized_inputs)
+        z = (normalized_targets - center) / std
+        candidates = th.logspace(-2, 2, 161, device=z.device)
+        errors = th.stack([calibration_error(z / c) for c in candidates])  # [candidates, out]
+        best = errors.argmin(dim=0)
+        self.calibration_scale.copy_(candidates[best])
+        rows = th.arange(errors.shape[1], device=z.device)
+        return float(calibration_error(z).mean()), float(errors[best, rows].mean())
 
     # ------------------------------------------------------------------ training
     def _loss(self, inputs: th.Tensor, targets: th.Tensor) -> th.Tensor:
@@ -192,6 +232,7 @@ class DynamicsEnsemble(nn.Module):
         holdout_ratio: float = 0.1,
         max_holdout: int = 5000,
         bootstrap: bool = True,
+        calibrate: bool = False,
     ) -> dict[str, Any]:
         """
         Train every member on real transitions (warm-started from the current weights).
@@ -211,6 +252,7 @@ class DynamicsEnsemble(nn.Module):
         :param max_holdout: Cap on the holdout size.
         :param bootstrap: Resample each member's data with replacement; else each member sees
             the whole training split in its own independent order.
+        :param calibrate: Recalibrate the predictive std on the holdout split afterwards.
         :return: Statistics for logging.
         """
         start = time.perf_counter()
@@ -275,7 +317,12 @@ class DynamicsEnsemble(nn.Module):
         self.elite_indices.copy_(th.argsort(best_loss)[: self.num_elites])
         self.fitted.fill_(True)
         elite_loss = best_loss[self.elite_indices]
+        calibration: dict[str, float] = {}
+        if calibrate and n_holdout > 0:
+            before, after = self.calibrate(inputs[holdout_idx], targets[holdout_idx])
+            calibration = {"calibration_error_before": before, "calibration_error_after": after}
         return {
+            **calibration,
             "train_loss": float(train_losses.mean()),
             "holdout_loss": float(elite_loss.mean()),
             "epochs": epoch,
@@ -284,6 +331,17 @@ class DynamicsEnsemble(nn.Module):
             "stopped_early": max_epochs is None or epoch < max_epochs,
             "seconds": time.perf_counter() - start,
         }
+
+
+def calibration_error(z: th.Tensor) -> th.Tensor:
+    """
+    Squared calibration error of standardized residuals ``z`` (``[n, out]``) under a
+    standard normal, summed over quantile levels 0.05, ..., 0.95: ``[out]``.
+    """
+    levels = th.linspace(0.05, 0.95, 19, device=z.device)
+    cdf = 0.5 * (1 + th.erf(z / math.sqrt(2.0)))
+    empirical = (cdf.unsqueeze(0) <= levels.view(-1, 1, 1)).float().mean(dim=1)  # [levels, out]
+    return ((empirical - levels.view(-1, 1)) ** 2).sum(dim=0)
 
 
 def _safe_std(x: th.Tensor) -> th.Tensor:

@@ -59,6 +59,7 @@ TERMINATION_FNS: dict[str, TerminationFn] = {
     "Ant": ant_termination,
     "Humanoid": humanoid_termination,
     "InvertedPendulum": inverted_pendulum_termination,
+    "InvertedPendulumBalance": inverted_pendulum_termination,  # sb3_dcpu's balancing task
     "InvertedDoublePendulum": inverted_double_pendulum_termination,
 }
 
