@@ -16,13 +16,22 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv
-from torch import nn
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
+from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
-from sb3_dcpu.rollouts import ModelBuffer, RewardFn, RolloutLength, branched_rollouts, concat_samples, rollout_length_at
+from sb3_dcpu.rollouts import (
+    ModelBuffer,
+    ModelStepper,
+    RewardFn,
+    RolloutLength,
+    branched_rollouts,
+    concat_samples,
+    imagined_trajectories,
+    rollout_length_at,
+)
 from sb3_dcpu.trust_regions import TrustRegionSpec, make_trust_region
 
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
@@ -49,7 +58,8 @@ def _check_model_zip(path: pathlib.Path) -> None:
         raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
 
 
-EXPLORATION_MODES = ("dcpu", "greedy", "psrl")
+EXPLORATION_MODES = ("dcpu", "greedy", "psrl", "ofu")
+INNER_OPTIMIZERS = ("sac", "ppo")
 
 
 class DCPU(OffPolicyAlgorithm):
@@ -93,11 +103,23 @@ class DCPU(OffPolicyAlgorithm):
     :param ent_coef: Entropy coefficient of both SAC procedures (``"auto"`` to learn it,
         ``"auto_0.1"`` to learn it from 0.1, or a float).
     :param target_entropy: Target entropy when learning it (``"auto"``: ``-dim(A)``).
+    :param inner_optimizer: The model-free learner of each procedure: ``"sac"`` (off-policy,
+        Dyna style, the default) or ``"ppo"`` (on-policy: ``rollout_length``-step imagined
+        trajectories from real start states each iteration, PPO's clipped objective plus the
+        same trust-region terms, a state-value function per procedure; ``gradient_steps``
+        minibatch updates per procedure; real transitions are not mixed in, so ``real_ratio``
+        does not apply, and longer rollouts than SAC's suit it).
     :param exploration: How the policy is updated on the model (the data collection and model
         learning are the same for all): ``"dcpu"`` (the dual conservative update, Algorithm 8),
         ``"greedy"`` (Algorithm 5: one unconstrained SAC update on rollouts whose transitions
         come from random elite members, MBPO style), or ``"psrl"`` (Algorithm 7: one member
-        drawn per iteration, the policy optimized under that member alone, unconstrained).
+        drawn per iteration, the policy optimized under that member alone, unconstrained), or
+        ``"ofu"`` (Algorithm 6, HUCRL's hallucinated optimism: the learner's actor gets
+        ``obs_dim`` extra outputs ``u`` in [-1, 1] choosing the next state
+        ``mu + ofu_beta * sigma * u`` inside the ensemble's confidence set; only the real
+        action is executed, stored and returned by ``predict``; real transitions enter the
+        critic with ``u = 0``).
+    :param ofu_beta: Width beta of the confidence set of ``exploration="ofu"``.
     :param local_update: Ablation of ``"dcpu"``: ``False`` skips the locally greedy update
         (conservative update only, from pi_{t-1}).
     :param conservative_update: Ablation of ``"dcpu"``: ``False`` skips the conservative
@@ -137,6 +159,11 @@ class DCPU(OffPolicyAlgorithm):
         ``(start_step, end_step, min_length, max_length)`` over real steps.
     :param model_buffer_iterations: Iterations of model rollouts each model buffer retains.
     :param real_ratio: Fraction of real transitions in each SAC batch.
+    :param ppo_clip_range: PPO's clipping of the probability ratio.
+    :param ppo_gae_lambda: GAE's lambda for PPO's advantages.
+    :param ppo_ent_coef: PPO's entropy bonus.
+    :param ppo_vf_coef: Weight of PPO's value loss.
+    :param ppo_max_grad_norm: Gradient-norm clipping of PPO's updates.
     :param reward_fn: Known reward ``(obs, action, next_obs) -> reward`` on batched torch
         tensors (env actions); when given the ensemble learns only the dynamics.
     :param termination_fn: Known termination ``(obs, action, next_obs) -> bool`` on batched
@@ -173,7 +200,9 @@ class DCPU(OffPolicyAlgorithm):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         ent_coef: str | float = "auto",
         target_entropy: str | float = "auto",
+        inner_optimizer: str = "sac",
         exploration: str = "dcpu",
+        ofu_beta: float = 1.0,
         local_update: bool = True,
         conservative_update: bool = True,
         eta1: TrustRegionSpec = "auto",
@@ -197,6 +226,11 @@ class DCPU(OffPolicyAlgorithm):
         rollout_length: RolloutLength = 1,
         model_buffer_iterations: int = 10,
         real_ratio: float = 0.1,
+        ppo_clip_range: float = 0.2,
+        ppo_gae_lambda: float = 0.95,
+        ppo_ent_coef: float = 0.0,
+        ppo_vf_coef: float = 0.5,
+        ppo_max_grad_norm: float = 0.5,
         reward_fn: RewardFn | None = None,
         termination_fn: TerminationFn | str | None = "auto",
         stats_window_size: int = 100,
@@ -233,7 +267,9 @@ class DCPU(OffPolicyAlgorithm):
         )
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
+        self.inner_optimizer = inner_optimizer
         self.exploration = exploration
+        self.ofu_beta = ofu_beta
         self.local_update = local_update
         self.conservative_update = conservative_update
         self.eta1 = eta1
@@ -257,6 +293,11 @@ class DCPU(OffPolicyAlgorithm):
         self.rollout_length = rollout_length
         self.model_buffer_iterations = model_buffer_iterations
         self.real_ratio = real_ratio
+        self.ppo_clip_range = ppo_clip_range
+        self.ppo_gae_lambda = ppo_gae_lambda
+        self.ppo_ent_coef = ppo_ent_coef
+        self.ppo_vf_coef = ppo_vf_coef
+        self.ppo_max_grad_norm = ppo_max_grad_norm
         self.reward_fn = reward_fn
         self.termination_fn = termination_fn
         # Training state that is saved with the model (plain attributes).
@@ -283,6 +324,13 @@ class DCPU(OffPolicyAlgorithm):
         check("model_type", self.model_type in MODEL_TYPES, f"one of {MODEL_TYPES}")
         check("real_ratio", 0.0 <= self.real_ratio <= 1.0, "a float in [0, 1]")
         check("eta2_alpha", self.eta2_alpha > 0, "> 0")
+        check("ofu_beta", self.ofu_beta > 0, "> 0")
+        check("inner_optimizer", self.inner_optimizer in INNER_OPTIMIZERS, f"one of {INNER_OPTIMIZERS}")
+        check("ppo_clip_range", 0 < self.ppo_clip_range < 1, "a float in (0, 1)")
+        check("ppo_gae_lambda", 0 <= self.ppo_gae_lambda <= 1, "a float in [0, 1]")
+        for name in ("ppo_ent_coef", "ppo_vf_coef"):
+            check(name, getattr(self, name) >= 0, ">= 0")
+        check("ppo_max_grad_norm", self.ppo_max_grad_norm > 0, "> 0")
         check(
             "model_max_epochs",
             self.model_max_epochs is None or (isinstance(self.model_max_epochs, int) and self.model_max_epochs >= 1),
@@ -404,12 +452,18 @@ class DCPU(OffPolicyAlgorithm):
                 f"another algorithm (its policy is {getattr(self.policy_class, '__name__', self.policy_class)}): load it "
                 "with that algorithm's class (for example stable_baselines3.SAC.load)."
             )
+        obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
+        if self.exploration == "ofu":
+            self.policy_kwargs = {**self.policy_kwargs, "hallucination_dim": obs_dim}
+        if self.inner_optimizer == "ppo":
+            self.policy_kwargs = {**self.policy_kwargs, "value_functions": True}
         super()._setup_model()
         self._create_aliases()
-        obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
         action_dim = int(self.action_space.shape[0])  # type: ignore[index]
+        # The learners act in (a, u) for OFU: their buffers and entropy target include u.
+        learner_action_dim = action_dim + self.policy.hallucination_dim
         if self.target_entropy == "auto":
-            self.target_entropy = -float(action_dim)
+            self.target_entropy = -float(learner_action_dim)
         self.target_entropy = float(self.target_entropy)
 
         self.dynamics = DynamicsEnsemble(
@@ -427,44 +481,63 @@ class DCPU(OffPolicyAlgorithm):
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
         self.local_trust_region.setup("local", self.device, self.dual_learning_rate)
-        # greedy and psrl log their single update under their own name.
+        # greedy, psrl and ofu log their single update under their own name.
         update_name = "conservative" if self.exploration == "dcpu" else self.exploration
         self.conservative_trust_region.setup(update_name, self.device, self.dual_learning_rate)
 
-        sac_kwargs: dict[str, Any] = dict(
-            gamma=self.gamma,
-            tau=self.tau,
-            target_entropy=self.target_entropy,
-            ent_coef=self.ent_coef,
-            learning_rate=self.lr_schedule(1),
-            device=self.device,
-        )
         policy = self.policy
-        self.local_sac = ConstrainedSAC(
-            "local",
-            policy.actor_q,
-            policy.actor_prev,
-            policy.critic_q,
-            policy.critic_q_target,
-            self.local_trust_region,
-            **sac_kwargs,
-        )
-        self.conservative_sac = ConstrainedSAC(
-            update_name,
-            policy.actor,
-            # greedy/psrl: the KL to pi_{t-1} is only logged (how far one iteration moves).
-            policy.actor_q if self.exploration == "dcpu" else policy.actor_prev,
-            policy.critic,
-            policy.critic_target,
-            self.conservative_trust_region,
-            **sac_kwargs,
-        )
+        # greedy/psrl/ofu: the KL to pi_{t-1} is only logged (how far one iteration moves).
+        conservative_reference = policy.actor_q if self.exploration == "dcpu" else policy.actor_prev
+        self.local_learner: ConstrainedSAC | ConstrainedPPO
+        self.conservative_learner: ConstrainedSAC | ConstrainedPPO
+        if self.inner_optimizer == "sac":
+            sac_kwargs: dict[str, Any] = dict(
+                gamma=self.gamma,
+                tau=self.tau,
+                target_entropy=self.target_entropy,
+                ent_coef=self.ent_coef,
+                learning_rate=self.lr_schedule(1),
+                device=self.device,
+            )
+            self.local_learner = ConstrainedSAC(
+                "local",
+                policy.actor_q,
+                policy.actor_prev,
+                policy.critic_q,
+                policy.critic_q_target,
+                self.local_trust_region,
+                **sac_kwargs,
+            )
+            self.conservative_learner = ConstrainedSAC(
+                update_name,
+                policy.actor,
+                conservative_reference,
+                policy.critic,
+                policy.critic_target,
+                self.conservative_trust_region,
+                **sac_kwargs,
+            )
+        else:
+            ppo_kwargs: dict[str, Any] = dict(
+                gamma=self.gamma,
+                gae_lambda=self.ppo_gae_lambda,
+                clip_range=self.ppo_clip_range,
+                ent_coef=self.ppo_ent_coef,
+                vf_coef=self.ppo_vf_coef,
+                max_grad_norm=self.ppo_max_grad_norm,
+            )
+            self.local_learner = ConstrainedPPO(
+                "local", policy.actor_q, policy.actor_prev, policy.value_q, self.local_trust_region, **ppo_kwargs
+            )
+            self.conservative_learner = ConstrainedPPO(
+                update_name, policy.actor, conservative_reference, policy.value, self.conservative_trust_region, **ppo_kwargs
+            )
         max_length = (
             rollout_length_at(self.rollout_length, 0) if isinstance(self.rollout_length, int) else max(self.rollout_length[2:])
         )
         capacity = self.rollout_batch_size * max_length * self.model_buffer_iterations
-        self.local_buffer = ModelBuffer(capacity, obs_dim, action_dim, self.device)
-        self.conservative_buffer = ModelBuffer(capacity, obs_dim, action_dim, self.device)
+        self.local_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
+        self.conservative_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
         low = th.as_tensor(self.action_space.low, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
         high = th.as_tensor(self.action_space.high, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
         self._action_low, self._action_high = low, high
@@ -483,8 +556,8 @@ class DCPU(OffPolicyAlgorithm):
             "dynamics",
             "local_trust_region",
             "conservative_trust_region",
-            "local_sac",
-            "conservative_sac",
+            "local_learner",
+            "conservative_learner",
             "local_buffer",
             "conservative_buffer",
             "_action_low",
@@ -502,8 +575,10 @@ class DCPU(OffPolicyAlgorithm):
             "dynamics.optimizer",
         ]
         variables: list[str] = []
-        for name in ("local_sac", "conservative_sac"):
-            if getattr(self, name).ent_coef_optimizer is not None:
+        if self.inner_optimizer == "ppo":
+            state_dicts += ["policy.value.optimizer", "policy.value_q.optimizer"]
+        for name in ("local_learner", "conservative_learner"):
+            if getattr(getattr(self, name), "ent_coef_optimizer", None) is not None:
                 state_dicts.append(f"{name}.ent_coef_optimizer")
                 variables.append(f"{name}.log_ent_coef")
         for name in ("local_trust_region", "conservative_trust_region"):
@@ -608,28 +683,47 @@ class DCPU(OffPolicyAlgorithm):
     def _unscale_action(self, actions: th.Tensor) -> th.Tensor:
         return self._action_low + 0.5 * (actions + 1.0) * (self._action_high - self._action_low)
 
-    def _model_rollouts(self, actor: nn.Module, buffer: ModelBuffer, mode: str, member: int | None = None) -> float:
-        start_obs = self.replay_buffer.sample(self.rollout_batch_size).observations
-        length = rollout_length_at(self.rollout_length, self.num_timesteps)
-        self.logger.record("model/rollout_length", length)
-        return branched_rollouts(
+    def _improve(
+        self,
+        learner: ConstrainedSAC | ConstrainedPPO,
+        buffer: ModelBuffer,
+        mode: str,
+        gradient_steps: int,
+        batch_size: int,
+        member: int | None = None,
+    ) -> float:
+        """Model rollouts of ``learner``'s actor, then its updates; returns the ensemble disagreement along them."""
+        stepper = ModelStepper(
             self.dynamics,
-            lambda obs: actor(obs, deterministic=False),
-            start_obs,
-            length,
-            buffer,
             mode=mode,
             member=member,
             reward_fn=self.reward_fn,
             termination_fn=self.termination_fn,  # type: ignore[arg-type]
             unscale_action=self._unscale_action,
+            hallucination_dim=self.policy.hallucination_dim,
+            beta=self.ofu_beta,
         )
+        start_obs = self.replay_buffer.sample(self.rollout_batch_size).observations
+        length = rollout_length_at(self.rollout_length, self.num_timesteps)
+        self.logger.record("model/rollout_length", length)
+        actor = learner.actor
+        if isinstance(learner, ConstrainedPPO):
+            trajectories = imagined_trajectories(stepper, actor, start_obs, length)
+            learner.update(trajectories, gradient_steps, batch_size, self.logger)
+            return trajectories.disagreement
+        disagreement = branched_rollouts(stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer)
+        learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
+        return disagreement
 
     def _batch_sampler(self, buffer: ModelBuffer, batch_size: int) -> Callable[[], ReplayBufferSamples]:
         n_real = int(round(self.real_ratio * batch_size))
 
+        pad = self.policy.hallucination_dim
+
         def sample() -> ReplayBufferSamples:
             real = self.replay_buffer.sample(n_real)
+            if pad:  # real transitions happened with no hallucinated control: u = 0
+                real = real._replace(actions=th.cat([real.actions, real.actions.new_zeros(n_real, pad)], dim=1))
             if n_real == batch_size:
                 return real
             return concat_samples(real, buffer.sample(batch_size - n_real))
@@ -639,7 +733,9 @@ class DCPU(OffPolicyAlgorithm):
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         """One DCPU iteration: model learning, then the two constrained policy procedures."""
         self.policy.set_training_mode(True)
-        self._update_learning_rate([opt for sac in (self.local_sac, self.conservative_sac) for opt in sac.optimizers])
+        self._update_learning_rate(
+            [opt for learner in (self.local_learner, self.conservative_learner) for opt in learner.optimizers]
+        )
         due = self._last_model_fit_step is None or self.num_timesteps - self._last_model_fit_step >= self.model_train_freq
         if due or not bool(self.dynamics.fitted):
             self._fit_dynamics()
@@ -649,20 +745,20 @@ class DCPU(OffPolicyAlgorithm):
             # Locally greedy update: q starts from pi_{t-1}, under the mean model.
             policy.actor_q.load_state_dict(policy.actor.state_dict())
             if self.local_update:
-                self._model_rollouts(policy.actor_q, self.local_buffer, mode="mean")
-                self.local_sac.update(self._batch_sampler(self.local_buffer, batch_size), gradient_steps, self.logger)
+                self._improve(self.local_learner, self.local_buffer, "mean", gradient_steps, batch_size)
             # Conservative exploration update: pi starts from q_t, under the ensemble.
             policy.actor.load_state_dict(policy.actor_q.state_dict())
             mode, member = "ensemble", None
         elif self.exploration == "greedy":
             mode, member = "ensemble", None
-        else:  # psrl: Thompson sampling of one member per iteration
+        elif self.exploration == "psrl":  # Thompson sampling of one member per iteration
             mode, member = "member", int(np.random.randint(self.ensemble_size))
             self.logger.record("psrl/member", member)
+        else:  # ofu: the actor's u picks the next state inside the confidence set
+            mode, member = "optimistic", None
         if self._runs_conservative_update:
-            self.rollout_disagreement = self._model_rollouts(policy.actor, self.conservative_buffer, mode=mode, member=member)
-            self.conservative_sac.update(
-                self._batch_sampler(self.conservative_buffer, batch_size), gradient_steps, self.logger
+            self.rollout_disagreement = self._improve(
+                self.conservative_learner, self.conservative_buffer, mode, gradient_steps, batch_size, member
             )
             self.logger.record("model/disagreement", self.rollout_disagreement)
 

@@ -1,10 +1,13 @@
 """Branched model rollouts (MBPO style) and the preallocated buffers that hold them."""
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import torch as th
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.sac.policies import Actor
 
+from sb3_dcpu.distributions import gaussian_log_prob
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.termination import TerminationFn
 
@@ -75,33 +78,81 @@ def rollout_length_at(schedule: RolloutLength, num_timesteps: int) -> int:
     return int(round(low + fraction * (high - low)))
 
 
-@th.inference_mode()
-def branched_rollouts(
-    dynamics: DynamicsEnsemble,
-    policy: Callable[[th.Tensor], th.Tensor],
-    start_obs: th.Tensor,
-    length: int,
-    buffer: ModelBuffer,
-    mode: str = "ensemble",
-    member: int | None = None,
-    reward_fn: RewardFn | None = None,
-    termination_fn: TerminationFn | None = None,
-    unscale_action: Callable[[th.Tensor], th.Tensor] | None = None,
-) -> float:
+class ModelTransition(NamedTuple):
+    next_obs: th.Tensor
+    rewards: th.Tensor
+    dones: th.Tensor
+    disagreement: th.Tensor
+
+
+class ModelStepper:
     """
-    Roll the policy out in the model for ``length`` steps from every start state at once,
-    adding every transition to ``buffer``. Rollouts that terminate stop there.
+    One model transition for a batch of states and (learner-scale) actions: the dynamics
+    ensemble plus the known reward and termination functions, where given.
 
     :param dynamics: The fitted ensemble.
-    :param policy: Maps observations to (sampled) actions in the replay buffer's scale.
-    :param start_obs: ``[n, obs_dim]`` real states to branch from.
-    :param length: Steps per rollout.
-    :param buffer: Where transitions go.
-    :param mode: ``"mean"``, ``"ensemble"`` or ``"member"`` (see :meth:`DynamicsEnsemble.step`).
+    :param mode: ``"mean"``, ``"ensemble"``, ``"member"`` or ``"optimistic"`` (see :meth:`DynamicsEnsemble.step`).
     :param member: The member for ``mode="member"``.
     :param reward_fn: Known reward ``(obs, env_action, next_obs) -> [n]``; else the learned one.
     :param termination_fn: Known termination ``(obs, env_action, next_obs) -> [n] bool``.
     :param unscale_action: Maps buffer-scale actions to env actions for the two functions.
+    :param hallucination_dim: Trailing policy outputs that are hallucinated controls ``u``
+        (``mode="optimistic"``); the model and the two functions see only the real action.
+    :param beta: Confidence-set width of ``mode="optimistic"``.
+    """
+
+    def __init__(
+        self,
+        dynamics: DynamicsEnsemble,
+        mode: str = "ensemble",
+        member: int | None = None,
+        reward_fn: RewardFn | None = None,
+        termination_fn: TerminationFn | None = None,
+        unscale_action: Callable[[th.Tensor], th.Tensor] | None = None,
+        hallucination_dim: int = 0,
+        beta: float = 1.0,
+    ) -> None:
+        self.dynamics = dynamics
+        self.mode = mode
+        self.member = member
+        self.reward_fn = reward_fn
+        self.termination_fn = termination_fn
+        self.unscale_action = unscale_action
+        self.hallucination_dim = hallucination_dim
+        self.beta = beta
+
+    def __call__(self, obs: th.Tensor, actions: th.Tensor) -> ModelTransition:
+        real_actions = actions[:, : actions.shape[1] - self.hallucination_dim]
+        hallucination = actions[:, real_actions.shape[1] :] if self.hallucination_dim else None
+        step = self.dynamics.step(obs, real_actions, self.mode, self.member, hallucination, self.beta)
+        env_actions = real_actions if self.unscale_action is None else self.unscale_action(real_actions)
+        rewards = step.reward if self.reward_fn is None else self.reward_fn(obs, env_actions, step.next_obs)
+        assert rewards is not None, "The ensemble learns no reward, so a reward_fn is required."
+        if self.termination_fn is None:
+            dones = th.zeros(obs.shape[0], dtype=th.bool, device=obs.device)
+        else:
+            dones = self.termination_fn(obs, env_actions, step.next_obs)
+        return ModelTransition(step.next_obs, rewards, dones, step.disagreement)
+
+
+@th.inference_mode()
+def branched_rollouts(
+    stepper: ModelStepper,
+    policy: Callable[[th.Tensor], th.Tensor],
+    start_obs: th.Tensor,
+    length: int,
+    buffer: ModelBuffer,
+) -> float:
+    """
+    Roll the policy out in the model for ``length`` steps from every start state at once,
+    adding every transition to ``buffer`` (off-policy learners). Rollouts stop where they
+    terminate.
+
+    :param stepper: The model transition.
+    :param policy: Maps observations to (sampled) actions in the replay buffer's scale.
+    :param start_obs: ``[n, obs_dim]`` real states to branch from.
+    :param length: Steps per rollout.
+    :param buffer: Where transitions go.
     :return: The mean ensemble disagreement along the rollouts.
     """
     obs = start_obs
@@ -110,15 +161,65 @@ def branched_rollouts(
         if obs.shape[0] == 0:
             break
         actions = policy(obs)
-        step = dynamics.step(obs, actions, mode=mode, member=member)
-        env_actions = actions if unscale_action is None else unscale_action(actions)
-        reward = step.reward if reward_fn is None else reward_fn(obs, env_actions, step.next_obs)
-        assert reward is not None, "The ensemble learns no reward, so a reward_fn is required."
-        if termination_fn is None:
-            dones = th.zeros(obs.shape[0], dtype=th.bool, device=obs.device)
-        else:
-            dones = termination_fn(obs, env_actions, step.next_obs)
-        buffer.add(obs, actions, reward, step.next_obs, dones)
-        disagreements.append(step.disagreement)
-        obs = step.next_obs[~dones]
+        transition = stepper(obs, actions)
+        buffer.add(obs, actions, transition.rewards, transition.next_obs, transition.dones)
+        disagreements.append(transition.disagreement)
+        obs = transition.next_obs[~transition.dones]
     return float(th.stack(disagreements).mean()) if disagreements else 0.0
+
+
+class Trajectories(NamedTuple):
+    """Imagined on-policy trajectories, ``[horizon, n, ·]`` (on-policy learners)."""
+
+    observations: th.Tensor
+    gaussian_actions: th.Tensor
+    """Pre-tanh actions (the executed ones are their tanh)."""
+    log_probs: th.Tensor
+    """Pre-tanh Gaussian log-densities of the acting policy."""
+    rewards: th.Tensor
+    dones: th.Tensor
+    valid: th.Tensor
+    """False for the steps after a rollout terminated."""
+    last_observations: th.Tensor
+    disagreement: float
+
+
+@th.inference_mode()
+def imagined_trajectories(stepper: ModelStepper, actor: Actor, start_obs: th.Tensor, length: int) -> Trajectories:
+    """
+    Sample ``length``-step trajectories of ``actor`` in the model from every start state at
+    once, keeping the batch shape (terminated rollouts are masked, not dropped).
+
+    :param stepper: The model transition.
+    :param actor: A tanh-squashed Gaussian actor.
+    :param start_obs: ``[n, obs_dim]`` real states.
+    :param length: Horizon.
+    """
+    obs = start_obs
+    valid = th.ones(obs.shape[0], dtype=th.bool, device=obs.device)
+    columns: dict[str, list[th.Tensor]] = {key: [] for key in ("obs", "gaussian", "log_prob", "reward", "done", "valid")}
+    disagreements = []
+    for _ in range(length):
+        mean, log_std, _ = actor.get_action_dist_params(obs)
+        gaussian = mean + log_std.exp() * th.randn_like(mean)
+        transition = stepper(obs, th.tanh(gaussian))
+        for key, value in zip(
+            columns,
+            (obs, gaussian, gaussian_log_prob(mean, log_std, gaussian), transition.rewards, transition.dones, valid),
+            strict=True,
+        ):
+            columns[key].append(value)
+        disagreements.append(transition.disagreement)
+        valid = valid & ~transition.dones
+        obs = transition.next_obs
+    stacked = {key: th.stack(values) for key, values in columns.items()}
+    return Trajectories(
+        stacked["obs"],
+        stacked["gaussian"],
+        stacked["log_prob"],
+        stacked["reward"],
+        stacked["done"].float(),
+        stacked["valid"],
+        obs,
+        float(th.stack(disagreements).mean()),
+    )

@@ -23,10 +23,15 @@ def make_model(kwargs, env=ENV_ID, **extra):
     return DCPU("MlpPolicy", env, seed=0, **{**kwargs, **extra})
 
 
-def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path):
+SAC_KEYS = ["local/critic_loss", "local/ent_coef", "conservative/critic_loss"]
+PPO_KEYS = ["local/value_loss", "local/clip_fraction", "conservative/value_loss", "conservative/clip_fraction"]
+
+
+@pytest.mark.parametrize("inner_optimizer, specific_keys", [("sac", SAC_KEYS), ("ppo", PPO_KEYS)])
+def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, specific_keys):
     from stable_baselines3.common.logger import configure
 
-    model = make_model(tiny_kwargs)
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(420, log_interval=1)
     obs = model.get_env().reset()
@@ -44,19 +49,19 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path):
         "local/lambda",
         "local/eta",
         "local/actor_loss",
-        "local/critic_loss",
-        "local/ent_coef",
         "conservative/kl",
         "conservative/lambda",
         "conservative/eta",
         "conservative/actor_loss",
         "time/fps",
+        *specific_keys,
     ]:
         assert key in header, key
 
 
-def test_save_load_round_trip(tiny_kwargs, tmp_path):
-    model = make_model(tiny_kwargs)
+@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
+def test_save_load_round_trip(tiny_kwargs, tmp_path, inner_optimizer):
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
     model.learn(150)
     obs = np.stack([model.observation_space.sample() for _ in range(20)])
     actions, _ = model.predict(obs, deterministic=True)
@@ -79,7 +84,10 @@ def test_save_load_round_trip(tiny_kwargs, tmp_path):
     th.testing.assert_close(loaded.dynamics.input_std, model.dynamics.input_std)
     assert bool(loaded.dynamics.fitted)
     assert loaded.local_trust_region.lambda_ == pytest.approx(model.local_trust_region.lambda_)
-    assert loaded.conservative_sac.log_ent_coef.item() == pytest.approx(model.conservative_sac.log_ent_coef.item())
+    if inner_optimizer == "sac":
+        assert loaded.conservative_learner.log_ent_coef.item() == pytest.approx(model.conservative_learner.log_ent_coef.item())
+    else:
+        assert "policy.value.optimizer" in params
     # Training continues.
     loaded.learn(50, reset_num_timesteps=False)
     assert loaded.num_timesteps == 200
@@ -139,8 +147,9 @@ def test_same_seed_same_run(tiny_kwargs):
     assert not np.array_equal(first[0], other[0])
 
 
-def test_eval_and_checkpoint_callbacks(tiny_kwargs, tmp_path):
-    model = make_model(tiny_kwargs)
+@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
+def test_eval_and_checkpoint_callbacks(tiny_kwargs, tmp_path, inner_optimizer):
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
     eval_callback = EvalCallback(
         make_vec_env(ENV_ID, seed=5),
         eval_freq=50,
@@ -177,10 +186,10 @@ def test_progress_bar_and_functional_callback(tiny_kwargs):
     assert len(calls) == 75
 
 
-@pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
-def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls):
+@pytest.mark.parametrize("vec_env_cls, inner_optimizer", [(DummyVecEnv, "sac"), (SubprocVecEnv, "sac"), (DummyVecEnv, "ppo")])
+def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls, inner_optimizer):
     env = make_vec_env(ENV_ID, n_envs=2, seed=0, vec_env_cls=vec_env_cls)
-    model = make_model(tiny_kwargs, env=env)
+    model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer)
     model.learn(150)
     assert model.num_timesteps == 150
     assert model.replay_buffer.pos == 75
@@ -274,6 +283,8 @@ def test_vec_normalize_is_rejected_before_training(tiny_kwargs):
         ("model_holdout_ratio", 1.0, "model_holdout_ratio=1.0"),
         ("termination_fn", "hopper", "termination_fn='hopper'"),
         ("exploration", "ofu-ish", "exploration='ofu-ish'"),
+        ("inner_optimizer", "trpo", "inner_optimizer='trpo'"),
+        ("ppo_clip_range", 0.0, "ppo_clip_range=0.0"),
     ],
 )
 def test_invalid_hyperparameters_raise_value_error(tiny_kwargs, name, value, match):
@@ -331,12 +342,14 @@ def test_combinations_that_make_no_sense_are_rejected(tiny_kwargs, kwargs, match
         (dict(conservative_update=False), ("local",), 0.1, None),
         (dict(exploration="greedy"), ("greedy",), None, None),
         (dict(exploration="psrl"), ("psrl",), None, None),
+        (dict(exploration="ofu"), ("ofu",), None, None),
     ],
 )
-def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, kwargs, prefixes, eta1, eta2):
+@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
+def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, kwargs, prefixes, eta1, eta2, inner_optimizer):
     from stable_baselines3.common.logger import configure
 
-    model = make_model(tiny_kwargs, **kwargs)
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, rollout_length=3, **kwargs)
     assert (model.eta1, model.eta2) == (eta1, eta2)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(420, log_interval=1)
@@ -352,6 +365,47 @@ def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, kwargs, prefixes
     np.testing.assert_allclose(
         loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6
     )
+
+
+class _ActionShapeGuard(gym.Wrapper):
+    """Fails the test if anything but a real action reaches the env."""
+
+    def step(self, action):
+        assert np.shape(action) == self.action_space.shape, f"action of shape {np.shape(action)} reached the env"
+        assert self.action_space.contains(np.asarray(action, dtype=np.float32))
+        return self.env.step(action)
+
+
+def test_hallucinated_controls_never_reach_the_env(tiny_kwargs, tmp_path):
+    env = make_vec_env(ENV_ID, seed=0, wrapper_class=_ActionShapeGuard)
+    model = make_model(tiny_kwargs, env=env, exploration="ofu")
+    assert model.policy.hallucination_dim == 3
+    assert model.actor.action_dist.action_dim == 4  # (a, u): 1 real + 3 hallucinated
+    model.learn(150)
+    assert model.replay_buffer.actions.shape[-1] == 1
+    assert model.conservative_buffer.actions.shape[-1] == 4
+    assert model.predict(env.reset(), deterministic=True)[0].shape == (1, 1)
+    assert np.isfinite(evaluate_policy(model, env, n_eval_episodes=1)[0])
+    model.save(tmp_path / "ofu")
+    assert DCPU.load(tmp_path / "ofu", env=env).policy.hallucination_dim == 3
+
+
+def test_optimistic_step_moves_inside_the_confidence_set():
+    from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+
+    th.manual_seed(0)
+    model = DynamicsEnsemble(2, 1, ensemble_size=3, hidden_sizes=(16,))
+    obs, actions = th.randn(300, 2), th.rand(300, 1) * 2 - 1
+    model.fit(obs, actions, obs + th.randn(300, 2) * 0.1, th.randn(300), max_epochs=3)
+    with th.no_grad():
+        center, std = model.predictive(model.normalize_inputs(obs[:8], actions[:8]))
+        low = model.step(obs[:8], actions[:8], mode="optimistic", hallucination=-th.ones(8, 2), beta=2.0)
+        high = model.step(obs[:8], actions[:8], mode="optimistic", hallucination=th.ones(8, 2), beta=2.0)
+    delta = ((high.next_obs - low.next_obs) / model.target_std[:2]).clamp_min(0)
+    unclipped = (high.next_obs < model.obs_high) & (low.next_obs > model.obs_low)
+    th.testing.assert_close(delta[unclipped], (4.0 * std[:, :2])[unclipped], rtol=1e-4, atol=1e-5)
+    with pytest.raises(ValueError, match="hallucination of shape"):
+        model.step(obs[:8], actions[:8], mode="optimistic")
 
 
 def test_local_only_ablation_executes_q(tiny_kwargs):

@@ -28,7 +28,7 @@ def test_dcpu_learns_pendulum_within_5000_steps():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("exploration", ["greedy", "psrl"])
+@pytest.mark.parametrize("exploration", ["greedy", "psrl", "ofu"])
 def test_other_exploration_modes_learn_pendulum(exploration):
     mean_return = _train_and_evaluate(2000, exploration=exploration)
     assert mean_return > RANDOM_PENDULUM_RETURN + 600, f"{exploration}: return {mean_return:.0f} after 2000 steps"

@@ -2,7 +2,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 
-from sb3_dcpu.kl import diag_gaussian_kl
+from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.trust_regions import (
     AdaptiveTrustRegion,
     FixedTrustRegion,
@@ -114,3 +114,32 @@ def test_linear_schedule_follows_training_progress(tiny_kwargs):
     # Set by the hooks: 0.2 at the start, then 0.2 * (1 - steps / 200) after each 25-step collection.
     assert recorder.etas == pytest.approx([0.2 * (1 - k * 25 / 200) for k in range(8)])
     assert model.conservative_trust_region.current_eta() == pytest.approx(0.0)
+
+
+def test_gae_of_a_known_trajectory():
+    from sb3_dcpu.inner.ppo import ConstrainedPPO
+    from sb3_dcpu.rollouts import Trajectories
+
+    class ZeroValue(th.nn.Module):
+        def forward(self, obs):
+            return th.zeros(len(obs), 1)
+
+    learner = ConstrainedPPO("local", None, None, ZeroValue(), NoTrustRegion(), 0.9, 0.5, 0.2, 0.0, 0.5, 0.5)
+    # One rollout of 3 steps with rewards 1, 2, 3 that terminates at the second step.
+    rewards = th.tensor([[1.0], [2.0], [3.0]])
+    dones = th.tensor([[0.0], [1.0], [0.0]])
+    trajectories = Trajectories(
+        th.zeros(3, 1, 2),
+        th.zeros(3, 1, 1),
+        th.zeros(3, 1),
+        rewards,
+        dones,
+        th.tensor([[True], [True], [False]]),
+        th.zeros(1, 2),
+        0.0,
+    )
+    advantages, returns = learner.advantages(trajectories)
+    # With V = 0: A_1 = 2 (terminal), A_0 = 1 + 0.9 * 0.5 * 2 = 1.9.
+    assert advantages[0, 0].item() == pytest.approx(1.9)
+    assert advantages[1, 0].item() == pytest.approx(2.0)
+    th.testing.assert_close(returns, advantages)

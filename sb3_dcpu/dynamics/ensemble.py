@@ -123,7 +123,15 @@ class DynamicsEnsemble(nn.Module):
     def normalize_inputs(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
         return (th.cat([obs, actions], dim=-1) - self.input_mean) / self.input_std
 
-    def step(self, obs: th.Tensor, actions: th.Tensor, mode: str = "mean", member: int | None = None) -> ModelStep:
+    def step(
+        self,
+        obs: th.Tensor,
+        actions: th.Tensor,
+        mode: str = "mean",
+        member: int | None = None,
+        hallucination: th.Tensor | None = None,
+        beta: float = 1.0,
+    ) -> ModelStep:
         """
         Predict one transition for a batch of states and actions.
 
@@ -131,8 +139,13 @@ class DynamicsEnsemble(nn.Module):
         :param actions: ``[batch, action_dim]`` actions as stored in the replay buffer.
         :param mode: ``"mean"``: the mean model (mean over elites of the members' means);
             ``"ensemble"``: each transition from an elite member drawn uniformly at random
-            (sampling its Gaussian when probabilistic); ``"member"``: member ``member`` alone.
+            (sampling its Gaussian when probabilistic); ``"member"``: member ``member`` alone;
+            ``"optimistic"``: HUCRL's hallucinated control, next state
+            ``mu + beta * sigma * u`` inside the confidence set (moment-matched ensemble
+            mean and calibrated std; the reward is the mean prediction).
         :param member: Member index for ``mode="member"``.
+        :param hallucination: ``u`` in [-1, 1], ``[batch, obs_dim]``, for ``mode="optimistic"``.
+        :param beta: Width of the confidence set for ``mode="optimistic"``.
         """
         all_mean, all_logvar = self(self.normalize_inputs(obs, actions))
         elites = self.elite_indices
@@ -153,8 +166,15 @@ class DynamicsEnsemble(nn.Module):
                 chosen = th.full((batch,), member, device=obs.device, dtype=th.long)
             # The calibration temperature scales the deviation from the ensemble mean.
             target = center + scale * (self._sample(all_mean, all_logvar, chosen, rows) - center)
+        elif mode == "optimistic":
+            if hallucination is None or hallucination.shape != (batch, self.obs_dim):
+                shape = None if hallucination is None else tuple(hallucination.shape)
+                raise ValueError(f"mode='optimistic' needs hallucination of shape {(batch, self.obs_dim)}, got {shape}.")
+            _, std = self._moments(all_mean, all_logvar)
+            u = th.cat([hallucination, hallucination.new_zeros(batch, self.out_dim - self.obs_dim)], dim=1)
+            target = center + beta * std * u
         else:
-            raise ValueError(f"mode={mode!r} is not a prediction mode: use 'mean', 'ensemble' or 'member'.")
+            raise ValueError(f"mode={mode!r} is not a prediction mode: use 'mean', 'ensemble', 'member' or 'optimistic'.")
         target = target * self.target_std + self.target_mean
         next_obs = th.clamp(obs + target[:, : self.obs_dim], self.obs_low, self.obs_high)
         reward = target[:, self.obs_dim] if self.learn_reward else None
@@ -176,7 +196,9 @@ class DynamicsEnsemble(nn.Module):
 
         :return: mean and std, each ``[batch, out]``.
         """
-        mean, logvar = self(normalized_inputs)
+        return self._moments(*self(normalized_inputs))
+
+    def _moments(self, mean: th.Tensor, logvar: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
         mean = mean[self.elite_indices]
         second_moment = mean**2 if logvar is None else mean**2 + logvar[self.elite_indices].exp()
         center = mean.mean(dim=0)

@@ -11,6 +11,8 @@ Built on gymnasium's v5 MuJoCo environments with wrappers (no copies of their XM
 - ``sb3_dcpu/HalfCheetah-v0``: ``HalfCheetah-v5`` as it is (control cost 0.1, horizon 1000).
 """
 
+from typing import Any
+
 import gymnasium as gym
 
 from sb3_dcpu.envs.wrappers import ControlCost, SwingUp
@@ -20,19 +22,19 @@ NAMESPACE = "sb3_dcpu"
 
 # The inner env gets the task's horizon too: its own registered limit (Pusher-v5: 100) would
 # otherwise end episodes before the outer one.
-def _balance(**kwargs: object) -> gym.Env:
+def _balance(**kwargs: Any) -> gym.Env:
     return ControlCost(gym.make("InvertedPendulum-v5", max_episode_steps=200, **kwargs), weight=0.001)
 
 
-def _swing_up(**kwargs: object) -> gym.Env:
+def _swing_up(**kwargs: Any) -> gym.Env:
     return SwingUp(gym.make("InvertedPendulum-v5", max_episode_steps=200, **kwargs), control_weight=0.001)
 
 
-def _pusher(**kwargs: object) -> gym.Env:
+def _pusher(**kwargs: Any) -> gym.Env:
     return gym.make("Pusher-v5", max_episode_steps=150, **{"reward_control_weight": 0.1, **kwargs})
 
 
-def _half_cheetah(**kwargs: object) -> gym.Env:
+def _half_cheetah(**kwargs: Any) -> gym.Env:
     return gym.make("HalfCheetah-v5", max_episode_steps=1000, **{"ctrl_cost_weight": 0.1, **kwargs})
 
 

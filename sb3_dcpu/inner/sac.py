@@ -10,7 +10,7 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.sac.policies import Actor
 from torch.nn import functional as F
 
-from sb3_dcpu.kl import diag_gaussian_kl
+from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.policies import EnsembleCritic
 from sb3_dcpu.trust_regions import TrustRegion
 

@@ -1,7 +1,8 @@
-"""Closed-form KL divergence between the tanh-squashed Gaussian policies of SAC."""
+"""Gaussian math of the tanh-squashed policies: closed-form KL and pre-tanh log-densities."""
+
+import math
 
 import torch as th
-from stable_baselines3.sac.policies import Actor
 
 
 def diag_gaussian_kl(mean_p: th.Tensor, log_std_p: th.Tensor, mean_q: th.Tensor, log_std_q: th.Tensor) -> th.Tensor:
@@ -16,13 +17,10 @@ def diag_gaussian_kl(mean_p: th.Tensor, log_std_p: th.Tensor, mean_q: th.Tensor,
     return 0.5 * (var_ratio + mahalanobis - 1.0 - 2.0 * (log_std_p - log_std_q)).sum(dim=-1)
 
 
-def policy_kl(actor: Actor, reference: Actor, obs: th.Tensor) -> th.Tensor:
+def gaussian_log_prob(mean: th.Tensor, log_std: th.Tensor, gaussian_actions: th.Tensor) -> th.Tensor:
     """
-    Per-state ``KL(actor(·|s) || reference(·|s))``, differentiable w.r.t. ``actor`` only.
-
-    :return: ``[batch]``
+    Log-density of pre-tanh actions under a diagonal Gaussian, summed over the last axis.
+    The tanh correction depends on the action alone, so it cancels in probability ratios.
     """
-    mean, log_std, _ = actor.get_action_dist_params(obs)
-    with th.no_grad():
-        ref_mean, ref_log_std, _ = reference.get_action_dist_params(obs)
-    return diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std)
+    z = (gaussian_actions - mean) / log_std.exp()
+    return (-0.5 * z**2 - log_std - 0.5 * math.log(2 * math.pi)).sum(dim=-1)
