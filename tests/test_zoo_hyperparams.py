@@ -1,22 +1,33 @@
-"""Every entry of zoo_hyperparams/dcpu.yml builds a DCPU model."""
+"""Every entry of zoo_hyperparams/dcpu.yml builds a DCPU model with exactly those values."""
 
-from pathlib import Path
-
+import gymnasium as gym
 import pytest
 import yaml
 
 from sb3_dcpu import DCPU
+from sb3_dcpu.zoo import default_config_path
 
-HYPERPARAMS = yaml.safe_load((Path(__file__).parents[1] / "zoo_hyperparams" / "dcpu.yml").read_text())
+HYPERPARAMS = yaml.safe_load(default_config_path().read_text())
 # Keys the zoo consumes itself instead of passing them to the algorithm.
 ZOO_KEYS = {"n_timesteps", "policy", "normalize", "env_wrapper", "env_kwargs", "frame_stack", "callback", "n_envs"}
+
+
+def test_the_paper_and_benchmark_tasks_have_entries():
+    assert {"Pendulum-v1", "InvertedPendulum-v5", "Pusher-v5", "HalfCheetah-v5", "Hopper-v5", "Walker2d-v5"} <= set(
+        HYPERPARAMS
+    )
 
 
 @pytest.mark.parametrize("env_id", sorted(HYPERPARAMS))
 def test_zoo_entry_builds_a_model(env_id):
     entry = HYPERPARAMS[env_id]
-    assert entry["n_timesteps"] > 0
+    assert entry["n_timesteps"] > 0 and entry["policy"] == "MlpPolicy"
+    assert not entry.get("normalize", False), "DCPU rejects VecNormalize"
     kwargs = {key: value for key, value in entry.items() if key not in ZOO_KEYS}
-    model = DCPU(entry["policy"], env_id, **kwargs)
+    env = gym.make(env_id, **entry.get("env_kwargs", {}))
+    model = DCPU(entry["policy"], env, **kwargs)
     for key, value in kwargs.items():
-        assert getattr(model, key) == value
+        expected = tuple(value) if isinstance(value, list) else value
+        assert getattr(model, key) == expected, key
+    if "env_kwargs" in entry:
+        assert env.spec.max_episode_steps == entry["env_kwargs"]["max_episode_steps"]

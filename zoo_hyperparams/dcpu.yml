@@ -1,10 +1,15 @@
-# rl-baselines3-zoo hyperparameters for DCPU (format of rl_zoo3's hyperparams/*.yml).
-# Keys other than the zoo's own (n_timesteps, policy, normalize, env_wrapper, ...) are passed
-# to DCPU's constructor as they are.
+# rl-baselines3-zoo hyperparameters for DCPU (the format of rl_zoo3's hyperparams/*.yml).
+# `python -m sb3_dcpu.train --algo dcpu --env ENV` reads this file unless -conf names another.
+# Keys other than the zoo's own (n_timesteps, policy, normalize, env_kwargs, ...) are passed to
+# DCPU's constructor as they are; eta1/eta2 also take "lin_<start>_<end>" schedules and
+# rollout_length MBPO's [start_step, end_step, min_length, max_length] schedule.
+#
+# Shared by every entry unless it says otherwise: the paper's Table 1 and Appendix E
+# (eta1 = eta2 = 0.1, an ensemble of 5 deterministic members of five 200-unit Swish layers,
+# Adam with lr 1e-3); normalize is false because DCPU normalizes its model's inputs itself.
 
-# Pendulum-v1: the package defaults (paper: eta1 = eta2 = 0.1, five layers of 200 Swish
-# units, ensemble of 5; lr 1e-3 as the paper's Table 1), checked by tests/test_learning.py
-# (seed 0 passes -400 within 5,000 steps).
+# Pendulum-v1: the package defaults, measured by tests/test_learning.py (seed 0: above -400
+# after 2,000 steps on a 2-core CPU).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
@@ -12,3 +17,60 @@ Pendulum-v1:
   eta1: 0.1
   eta2: 0.1
   ensemble_size: 5
+
+# MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
+# a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
+# for the rest. Not tuned by benchmark runs of ours yet.
+InvertedPendulum-v5:
+  n_timesteps: 20000
+  policy: 'MlpPolicy'
+  normalize: false
+  learning_starts: 1000
+  learning_rate: 1.0e-3
+  ensemble_size: 5
+  model_train_freq: 250
+  rollout_length: 1
+
+# Pusher with the paper's horizon of 150 (gymnasium's default is 100) and control cost 0.1.
+Pusher-v5:
+  n_timesteps: 30000
+  policy: 'MlpPolicy'
+  normalize: false
+  env_kwargs:
+    max_episode_steps: 150
+  learning_starts: 5000
+  learning_rate: 1.0e-3
+  ensemble_size: 5
+  model_train_freq: 250
+  rollout_length: 1
+
+HalfCheetah-v5:
+  n_timesteps: 100000
+  policy: 'MlpPolicy'
+  normalize: false
+  learning_starts: 5000
+  learning_rate: 1.0e-3
+  ensemble_size: 5
+  model_train_freq: 250
+  rollout_length: 1
+
+# Hopper and Walker2d terminate: DCPU picks their termination functions from the env id.
+Hopper-v5:
+  n_timesteps: 100000
+  policy: 'MlpPolicy'
+  normalize: false
+  learning_starts: 5000
+  learning_rate: 1.0e-3
+  ensemble_size: 5
+  model_train_freq: 250
+  rollout_length: [20000, 100000, 1, 15]
+
+Walker2d-v5:
+  n_timesteps: 100000
+  policy: 'MlpPolicy'
+  normalize: false
+  learning_starts: 5000
+  learning_rate: 1.0e-3
+  ensemble_size: 5
+  model_train_freq: 250
+  rollout_length: 1

@@ -1,0 +1,80 @@
+"""Register DCPU in rl_zoo3's registries and run rl_zoo3's own scripts with it."""
+
+import runpy
+import sys
+from pathlib import Path
+from typing import Any
+
+from sb3_dcpu.dcpu import DCPU
+
+ALGO_NAME = "dcpu"
+_CONFIG_NAME = Path("zoo_hyperparams") / "dcpu.yml"
+
+
+class InferenceDCPU(DCPU):
+    """DCPU whose ``load`` allocates a one-transition replay buffer (for enjoy and record_video)."""
+
+    @classmethod
+    def load(
+        cls, path: Any, env: Any = None, device: Any = "auto", custom_objects: Any = None, *args: Any, **kwargs: Any
+    ) -> Any:
+        # rl_zoo3 shrinks the buffer only for its own list of off-policy algorithms.
+        kwargs.setdefault("buffer_size", 1)
+        return DCPU.load(path, env, device, custom_objects, *args, **kwargs)
+
+
+def default_config_path() -> Path:
+    """``zoo_hyperparams/dcpu.yml``, from the source tree or from the installed data files."""
+    candidates = [Path(__file__).resolve().parents[2] / _CONFIG_NAME, Path(sys.prefix) / "share" / "sb3-dcpu" / _CONFIG_NAME]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"No {_CONFIG_NAME} found (looked in {[str(c) for c in candidates]}): pass -conf PATH.")
+
+
+def register_with_zoo(inference: bool = False) -> None:
+    """
+    Put DCPU into ``rl_zoo3``'s algorithm, sampler and converter registries (the algorithm
+    list of ``--algo`` is read from them, so this must run before rl_zoo3 parses arguments).
+
+    :param inference: Register :class:`InferenceDCPU` (small replay buffer on load).
+    """
+    from rl_zoo3 import hyperparams_opt, utils
+
+    from sb3_dcpu.zoo.hyperparams_opt import convert_dcpu_params, sample_dcpu_params
+
+    utils.ALGOS[ALGO_NAME] = InferenceDCPU if inference else DCPU
+    hyperparams_opt.HYPERPARAMS_SAMPLER[ALGO_NAME] = sample_dcpu_params
+    hyperparams_opt.HYPERPARAMS_CONVERTER[ALGO_NAME] = convert_dcpu_params
+
+
+def _uses_dcpu(argv: list[str]) -> bool:
+    for i, arg in enumerate(argv):
+        if arg == "--algo" and i + 1 < len(argv):
+            return argv[i + 1] == ALGO_NAME
+        if arg.startswith("--algo="):
+            return arg.split("=", 1)[1] == ALGO_NAME
+    return False
+
+
+def run_zoo_script(module: str, inference: bool = False, argv: list[str] | None = None) -> None:
+    """
+    Run one of rl_zoo3's scripts (``train``, ``enjoy``, ``record_video``) with DCPU registered,
+    taking all of its arguments; with ``--algo dcpu`` and no ``-conf``, ``train`` reads
+    ``zoo_hyperparams/dcpu.yml``.
+
+    :param module: The script's name in ``rl_zoo3``.
+    :param inference: Load models with a one-transition replay buffer.
+    :param argv: Arguments (default: ``sys.argv[1:]``).
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    register_with_zoo(inference=inference)
+    if module == "train" and _uses_dcpu(args) and not ({"-conf", "--conf-file"} & set(args)):
+        args += ["--conf-file", str(default_config_path())]
+    # sb3_dcpu's task ids (sb3_dcpu/...) are registered already: importing this module imported the package.
+    saved_argv = sys.argv
+    sys.argv = [f"rl_zoo3.{module}", *args]
+    try:
+        runpy.run_module(f"rl_zoo3.{module}", run_name="__main__", alter_sys=True)
+    finally:
+        sys.argv = saved_argv
