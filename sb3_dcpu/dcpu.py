@@ -3,7 +3,7 @@
 import io
 import pathlib
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -15,13 +15,14 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
+from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
     ModelBuffer,
     ModelStepper,
@@ -164,6 +165,9 @@ class DCPU(OffPolicyAlgorithm):
     :param ppo_ent_coef: PPO's entropy bonus.
     :param ppo_vf_coef: Weight of PPO's value loss.
     :param ppo_max_grad_norm: Gradient-norm clipping of PPO's updates.
+    :param max_divergences: A non-finite loss in a model fit or a policy update restores that
+        part's last good weights and training goes on (logged as ``train/divergences``); this
+        many in a row raise a ``RuntimeError``.
     :param reward_fn: Known reward ``(obs, action, next_obs) -> reward`` on batched torch
         tensors (env actions); when given the ensemble learns only the dynamics.
     :param termination_fn: Known termination ``(obs, action, next_obs) -> bool`` on batched
@@ -231,6 +235,7 @@ class DCPU(OffPolicyAlgorithm):
         ppo_ent_coef: float = 0.0,
         ppo_vf_coef: float = 0.5,
         ppo_max_grad_norm: float = 0.5,
+        max_divergences: int = 10,
         reward_fn: RewardFn | None = None,
         termination_fn: TerminationFn | str | None = "auto",
         stats_window_size: int = 100,
@@ -298,11 +303,14 @@ class DCPU(OffPolicyAlgorithm):
         self.ppo_ent_coef = ppo_ent_coef
         self.ppo_vf_coef = ppo_vf_coef
         self.ppo_max_grad_norm = ppo_max_grad_norm
+        self.max_divergences = max_divergences
         self.reward_fn = reward_fn
         self.termination_fn = termination_fn
         # Training state that is saved with the model (plain attributes).
         self.rollout_disagreement: float | None = None
         self._last_model_fit_step: int | None = None
+        self.divergences = 0
+        self._consecutive_divergences = 0
         self._validate_hyperparameters()
         if self.env is not None and termination_fn == "auto":
             self.termination_fn = termination_fn_for(self._env_name())
@@ -338,7 +346,7 @@ class DCPU(OffPolicyAlgorithm):
         )
         for name in ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
-        for name in ("model_patience", "model_buffer_iterations"):
+        for name in ("model_patience", "model_buffer_iterations", "max_divergences"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
         for name in ("learning_starts", "buffer_size"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 0, "an int >= 0")
@@ -422,6 +430,8 @@ class DCPU(OffPolicyAlgorithm):
         # own checks and before any model is built: reject unsupported spaces with a clear error.
         vec_env = OffPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper)
         DCPU._check_spaces(vec_env.observation_space, vec_env.action_space)
+        if not is_vecenv_wrapped(vec_env, VecCheckFinite):
+            vec_env = VecCheckFinite(vec_env)
         return vec_env
 
     @staticmethod
@@ -650,6 +660,51 @@ class DCPU(OffPolicyAlgorithm):
             _check_model_zip(pathlib.Path(path))
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """SB3's ``save``, written to a temporary file and renamed into place (atomic)."""
+        if isinstance(path, io.BufferedIOBase):
+            super().save(path, exclude, include)
+        else:
+            atomic_write(with_suffix(path, ".zip"), lambda tmp: super(DCPU, self).save(tmp, exclude, include))
+
+    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """SB3's ``save_replay_buffer``, written to a temporary file and renamed into place (atomic)."""
+        if isinstance(path, io.BufferedIOBase):
+            super().save_replay_buffer(path)
+        else:
+            atomic_write(with_suffix(path, ".pkl"), lambda tmp: super(DCPU, self).save_replay_buffer(tmp))
+
+    def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
+        """
+        SB3's ``load_replay_buffer``, after checking that the file holds a replay buffer of this
+        model's spaces and number of envs; on any mismatch the current buffer stays in place.
+        """
+        current = self.replay_buffer
+        try:
+            super().load_replay_buffer(path, truncate_last_traj)
+        except Exception as error:
+            self.replay_buffer = current
+            raise ValueError(f"{path} is not a readable replay buffer ({error!r}); the current buffer is kept.") from error
+        loaded = self.replay_buffer
+        problems = []
+        if loaded.obs_shape != current.obs_shape:
+            problems.append(f"observation shape {loaded.obs_shape} != {current.obs_shape}")
+        if loaded.action_dim != current.action_dim:
+            problems.append(f"action size {loaded.action_dim} != {current.action_dim}")
+        if loaded.n_envs != current.n_envs:
+            problems.append(f"n_envs {loaded.n_envs} != {current.n_envs}")
+        if problems:
+            self.replay_buffer = current
+            raise ValueError(
+                f"The replay buffer in {path} does not fit this model ({'; '.join(problems)}); the current buffer is kept. "
+                "Load the buffer saved with this model's env."
+            )
+
     def _real_transitions(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """All real transitions of the replay buffer, flattened over envs."""
         rb = self.replay_buffer
@@ -671,6 +726,8 @@ class DCPU(OffPolicyAlgorithm):
             calibrate=self.calibrate,
         )
         self._last_model_fit_step = self.num_timesteps
+        self._record_divergence("the dynamics model fit", stats["diverged"])
+        self.logger.record("model/dropped_nonfinite", stats["dropped_nonfinite"])
         self.logger.record("model/train_loss", stats["train_loss"])
         self.logger.record("model/holdout_loss", stats["holdout_loss"])
         self.logger.record("model/epochs", stats["epochs"])
@@ -709,11 +766,32 @@ class DCPU(OffPolicyAlgorithm):
         actor = learner.actor
         if isinstance(learner, ConstrainedPPO):
             trajectories = imagined_trajectories(stepper, actor, start_obs, length)
-            learner.update(trajectories, gradient_steps, batch_size, self.logger)
-            return trajectories.disagreement
-        disagreement = branched_rollouts(stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer)
-        learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
+            disagreement = trajectories.disagreement
+            diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
+        else:
+            disagreement = branched_rollouts(stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer)
+            diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
+        self._record_divergence(f"the {learner.name} policy update", diverged)
+        if stepper.nonfinite:
+            self.logger.record("model/nonfinite_predictions", stepper.nonfinite)
         return disagreement
+
+    def _record_divergence(self, part: str, diverged: bool) -> None:
+        """Count divergences (the part already restored its last good weights); raise if they persist."""
+        if not diverged:
+            self._consecutive_divergences = 0
+            return
+        self.divergences += 1
+        self._consecutive_divergences += 1
+        self.logger.record("train/divergences", self.divergences)
+        if self.verbose >= 1:
+            print(f"DCPU: a non-finite loss in {part} at step {self.num_timesteps}; restored its last good weights.")
+        if self._consecutive_divergences >= self.max_divergences:
+            raise RuntimeError(
+                f"DCPU diverged {self._consecutive_divergences} times in a row (last: {part}, at step {self.num_timesteps}); "
+                "the weights are the last good ones, so the model can be saved. Check the data for NaN/inf and lower "
+                "learning_rate or model_learning_rate, or raise max_divergences."
+            )
 
     def _batch_sampler(self, buffer: ModelBuffer, batch_size: int) -> Callable[[], ReplayBufferSamples]:
         n_real = int(round(self.real_ratio * batch_size))

@@ -82,6 +82,8 @@ class ModelTransition(NamedTuple):
     next_obs: th.Tensor
     rewards: th.Tensor
     dones: th.Tensor
+    finite: th.Tensor
+    """False where the model predicted NaN/inf (those values are zeroed: discard them)."""
     disagreement: th.Tensor
 
 
@@ -120,6 +122,7 @@ class ModelStepper:
         self.unscale_action = unscale_action
         self.hallucination_dim = hallucination_dim
         self.beta = beta
+        self.nonfinite = 0  # predictions discarded for NaN/inf
 
     def __call__(self, obs: th.Tensor, actions: th.Tensor) -> ModelTransition:
         real_actions = actions[:, : actions.shape[1] - self.hallucination_dim]
@@ -132,7 +135,10 @@ class ModelStepper:
             dones = th.zeros(obs.shape[0], dtype=th.bool, device=obs.device)
         else:
             dones = self.termination_fn(obs, env_actions, step.next_obs)
-        return ModelTransition(step.next_obs, rewards, dones, step.disagreement)
+        finite = th.isfinite(step.next_obs).all(dim=1) & th.isfinite(rewards)
+        self.nonfinite += int((~finite).sum())
+        next_obs, rewards = th.nan_to_num(step.next_obs), th.nan_to_num(rewards)
+        return ModelTransition(next_obs, rewards, dones, finite, th.nan_to_num(step.disagreement))
 
 
 @th.inference_mode()
@@ -162,9 +168,10 @@ def branched_rollouts(
             break
         actions = policy(obs)
         transition = stepper(obs, actions)
-        buffer.add(obs, actions, transition.rewards, transition.next_obs, transition.dones)
+        keep = transition.finite
+        buffer.add(obs[keep], actions[keep], transition.rewards[keep], transition.next_obs[keep], transition.dones[keep])
         disagreements.append(transition.disagreement)
-        obs = transition.next_obs[~transition.dones]
+        obs = transition.next_obs[keep & ~transition.dones]
     return float(th.stack(disagreements).mean()) if disagreements else 0.0
 
 
@@ -205,12 +212,19 @@ def imagined_trajectories(stepper: ModelStepper, actor: Actor, start_obs: th.Ten
         transition = stepper(obs, th.tanh(gaussian))
         for key, value in zip(
             columns,
-            (obs, gaussian, gaussian_log_prob(mean, log_std, gaussian), transition.rewards, transition.dones, valid),
+            (
+                obs,
+                gaussian,
+                gaussian_log_prob(mean, log_std, gaussian),
+                transition.rewards,
+                transition.dones,
+                valid & transition.finite,  # a step whose prediction is NaN/inf carries no reward
+            ),
             strict=True,
         ):
             columns[key].append(value)
         disagreements.append(transition.disagreement)
-        valid = valid & ~transition.dones
+        valid = valid & transition.finite & ~transition.dones
         obs = transition.next_obs
     stacked = {key: th.stack(values) for key, values in columns.items()}
     return Trajectories(

@@ -3,13 +3,17 @@ import numpy as np
 import pytest
 import torch as th
 
+import sb3_dcpu  # noqa: E402,F401  (registers sb3_dcpu/InvertedPendulumBalance-v0)
 from sb3_dcpu.dynamics.termination import TERMINATION_FNS, termination_fn_for
+
+# gymnasium's v5 task for each name; the package's own balancing task for its alias.
+ENV_IDS = {name: f"{name}-v5" for name in TERMINATION_FNS} | {"InvertedPendulumBalance": "sb3_dcpu/InvertedPendulumBalance-v0"}
 
 
 @pytest.mark.parametrize("env_name", sorted(TERMINATION_FNS))
 def test_termination_fn_matches_the_env(env_name):
     """On random-action rollouts the function reproduces the env's ``terminated`` flag."""
-    env = gym.make(f"{env_name}-v5")
+    env = gym.make(ENV_IDS[env_name])
     fn = termination_fn_for(env_name)
     rng = np.random.default_rng(0)
     obs_list, next_list, terminated_list = [], [], []

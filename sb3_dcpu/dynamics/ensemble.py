@@ -275,10 +275,19 @@ class DynamicsEnsemble(nn.Module):
         :param bootstrap: Resample each member's data with replacement; else each member sees
             the whole training split in its own independent order.
         :param calibrate: Recalibrate the predictive std on the holdout split afterwards.
-        :return: Statistics for logging.
+        :return: Statistics for logging; ``diverged`` is True when a non-finite loss stopped
+            the fit (every member is then back at its best weights), ``dropped_nonfinite``
+            counts the non-finite transitions left out.
         """
         start = time.perf_counter()
+        # Non-finite transitions (a poisoned buffer) would corrupt the normalizers and every member.
+        finite = th.isfinite(th.cat([obs, actions, next_obs, rewards.reshape(-1, 1)], dim=-1)).all(dim=-1)
+        dropped = int((~finite).sum())
+        if dropped:
+            obs, actions, next_obs, rewards = obs[finite], actions[finite], next_obs[finite], rewards[finite]
         n = obs.shape[0]
+        if n == 0:
+            raise ValueError("No finite transitions to fit the dynamics model on.")
         inputs = th.cat([obs, actions], dim=-1)
         targets = next_obs - obs
         if self.learn_reward:
@@ -293,8 +302,12 @@ class DynamicsEnsemble(nn.Module):
         self.target_mean.copy_(targets[train_idx].mean(dim=0))
         self.target_std.copy_(_safe_std(targets[train_idx]))
         all_obs = th.cat([obs, next_obs])
-        self.obs_low.copy_(all_obs.min(dim=0).values)
-        self.obs_high.copy_(all_obs.max(dim=0).values)
+        # Predicted states are clipped to the real range widened by 10% on each side: room to
+        # extrapolate a little, not enough for a poor model to blow up the critic.
+        low, high = all_obs.min(dim=0).values, all_obs.max(dim=0).values
+        margin = 0.1 * (high - low)
+        self.obs_low.copy_(low - margin)
+        self.obs_high.copy_(high + margin)
         inputs = (inputs - self.input_mean) / self.input_std
         targets = (targets - self.target_mean) / self.target_std
         # Holdout falls back to the training data when there is too little data to split.
@@ -310,17 +323,24 @@ class DynamicsEnsemble(nn.Module):
 
         best_loss = self._holdout_mse(holdout_inputs, holdout_targets)
         best_state = self._member_state()
-        epochs_since_improvement, epoch, train_losses = 0, 0, th.zeros(E)
+        epochs_since_improvement, epoch, train_losses, diverged = 0, 0, th.zeros(E), False
         for epoch in itertools.count(1) if max_epochs is None else range(1, max_epochs + 1):  # noqa: B007 (read after)
             order = member_idx.gather(1, th.argsort(th.rand(E, n_train, device=obs.device), dim=1))
             epoch_losses = []
             for lo in range(0, n_train, batch_size):
                 idx = order[:, lo : lo + batch_size]
                 loss = self._loss(inputs[idx], targets[idx])
+                if not bool(th.isfinite(loss).all()):
+                    diverged = True  # the best weights are restored below
+                    break
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.sum().backward()
                 self.optimizer.step()
                 epoch_losses.append(loss.detach())
+            if diverged:
+                # The optimizer's moments may hold non-finite values too: start them afresh.
+                self.optimizer.state.clear()
+                break
             train_losses = th.stack(epoch_losses).mean(dim=0)
             holdout_loss = self._holdout_mse(holdout_inputs, holdout_targets)
             improved = (best_loss - holdout_loss) / best_loss.abs().clamp_min(1e-12) > _MIN_IMPROVEMENT
@@ -345,6 +365,8 @@ class DynamicsEnsemble(nn.Module):
             calibration = {"calibration_error_before": before, "calibration_error_after": after}
         return {
             **calibration,
+            "diverged": diverged,
+            "dropped_nonfinite": dropped,
             "train_loss": float(train_losses.mean()),
             "holdout_loss": float(elite_loss.mean()),
             "epochs": epoch,

@@ -8,6 +8,7 @@ from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl, gaussian_log_prob
 from sb3_dcpu.policies import ValueNetwork
+from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.rollouts import Trajectories
 from sb3_dcpu.trust_regions import TrustRegion
 
@@ -78,7 +79,7 @@ class ConstrainedPPO:
             next_value = values[h]
         return advantages, advantages + values
 
-    def update(self, trajectories: Trajectories, gradient_steps: int, batch_size: int, logger: Logger) -> None:
+    def update(self, trajectories: Trajectories, gradient_steps: int, batch_size: int, logger: Logger) -> bool:
         """
         Take ``gradient_steps`` minibatch steps on the valid steps of ``trajectories``.
 
@@ -86,7 +87,12 @@ class ConstrainedPPO:
         :param gradient_steps: Number of minibatch updates.
         :param batch_size: Minibatch size.
         :param logger: Where ``<name>/actor_loss``, ``value_loss``, ``clip_fraction``, ``kl``, ... go.
+        :return: Whether the update diverged (a non-finite loss): then the networks, optimizers
+            and dual variable are back at their state from before this call.
         """
+        tensors = [] if self.trust_region.log_lambda is None else [self.trust_region.log_lambda]
+        dual = [] if self.trust_region.dual_optimizer is None else [self.trust_region.dual_optimizer]
+        snapshot = Snapshot([self.actor, self.value_net, *self.optimizers, *dual, *tensors])
         advantages, returns = self.advantages(trajectories)
         valid = trajectories.valid.reshape(-1)
         obs = trajectories.observations.reshape(-1, trajectories.observations.shape[-1])[valid]
@@ -107,6 +113,9 @@ class ConstrainedPPO:
             kl = diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean()
             value_loss = F.mse_loss(self.value_net(obs[idx]).reshape(-1), returns[idx])
             loss = surrogate + self.ent_coef * log_prob.mean() + self.trust_region.penalty(kl) + self.vf_coef * value_loss
+            if not all_finite(loss):
+                snapshot.restore()
+                return True
             self.actor.optimizer.zero_grad()
             self.value_net.optimizer.zero_grad()
             loss.backward()
@@ -123,3 +132,4 @@ class ConstrainedPPO:
             logger.record(f"{self.name}/value_loss", float(th.stack(value_losses).mean()))
             logger.record(f"{self.name}/clip_fraction", float(th.stack(clip_fractions).mean()))
             self.trust_region.log_stats(logger)
+        return False

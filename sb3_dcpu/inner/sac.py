@@ -1,6 +1,7 @@
 """The SAC inner optimizer: actor-critic updates of one policy inside a KL trust region."""
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -12,6 +13,7 @@ from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.policies import EnsembleCritic
+from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -76,21 +78,29 @@ class ConstrainedSAC:
         optimizers = [self.actor.optimizer, self.critic.optimizer]
         return optimizers + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
 
-    def update(self, sample: Callable[[], ReplayBufferSamples], gradient_steps: int, logger: Logger) -> None:
+    def update(self, sample: Callable[[], ReplayBufferSamples], gradient_steps: int, logger: Logger) -> bool:
         """
         Take ``gradient_steps`` SAC steps on batches from ``sample`` and log their means.
 
         :param sample: Returns one training batch (real and model data mixed).
         :param gradient_steps: Number of updates.
         :param logger: Where ``<name>/actor_loss``, ``critic_loss``, ``ent_coef``, ``kl``, ... go.
+        :return: Whether the update diverged (a non-finite loss): then every network, optimizer
+            and coefficient is back at its state from before this call, and the remaining
+            steps are skipped.
         """
+        snapshot = Snapshot(self._state_objects())
         actor_losses, critic_losses, ent_coefs = [], [], []
+        diverged = False
         for _ in range(gradient_steps):
             batch = sample()
             # One actor pass gives the action, its log-probability and the trust-region KL.
             mean, log_std, _ = self.actor.get_action_dist_params(batch.observations)
             actions_pi, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)  # type: ignore[call-arg]
             log_prob = log_prob.reshape(-1, 1)
+            if not all_finite(log_prob):
+                diverged = True
+                break
 
             if self.log_ent_coef is not None and self.ent_coef_optimizer is not None:
                 ent_coef = th.exp(self.log_ent_coef.detach())
@@ -112,6 +122,9 @@ class ConstrainedSAC:
             current_q = self.critic(batch.observations, batch.actions)
             # Same scale as SB3's SAC: 0.5 * sum over heads of each head's MSE.
             critic_loss = 0.5 * F.mse_loss(current_q, target_q.expand_as(current_q)) * current_q.shape[0]
+            if not all_finite(critic_loss):
+                diverged = True
+                break
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
             self.critic.optimizer.step()
@@ -123,6 +136,9 @@ class ConstrainedSAC:
             self.critic.requires_grad_(True)
             kl = diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean()
             actor_loss = (ent_coef * log_prob - min_q_pi).mean() + self.trust_region.penalty(kl)
+            if not all_finite(actor_loss):
+                diverged = True
+                break
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
             self.actor.optimizer.step()
@@ -131,8 +147,18 @@ class ConstrainedSAC:
 
             polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
 
+        if diverged:
+            snapshot.restore()
+            return True
         if gradient_steps > 0:
             logger.record(f"{self.name}/actor_loss", float(th.stack(actor_losses).mean()))
             logger.record(f"{self.name}/critic_loss", float(th.stack(critic_losses).mean()))
             logger.record(f"{self.name}/ent_coef", float(np.mean([float(c) for c in ent_coefs])))
             self.trust_region.log_stats(logger)
+        return False
+
+    def _state_objects(self) -> list[Any]:
+        """Everything an update changes (restored together when it diverges)."""
+        tensors = [t for t in (self.log_ent_coef, self.trust_region.log_lambda) if t is not None]
+        dual = [] if self.trust_region.dual_optimizer is None else [self.trust_region.dual_optimizer]
+        return [self.actor, self.critic, self.critic_target, *self.optimizers, *dual, *tensors]

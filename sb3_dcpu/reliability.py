@@ -1,0 +1,100 @@
+"""Faults survived: finite-value checks at the env boundary, atomic file writes, weight snapshots."""
+
+import copy
+import os
+import pathlib
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
+
+
+class VecCheckFinite(VecEnvWrapper):
+    """
+    Raise a ``ValueError`` at the first NaN or inf observation or reward, naming the step and
+    the env, before it can reach the replay buffer (and from there the dynamics model).
+
+    :param venv: The vectorized env.
+    """
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self.num_steps = 0
+
+    def reset(self) -> VecEnvObs:
+        obs = self.venv.reset()
+        self._check("observation", obs, "reset")
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.num_steps += 1
+        where = f"step {self.num_steps} (counted over this VecEnv's life)"
+        self._check("observation", obs, where)
+        self._check("reward", rewards, where)
+        for info in infos:
+            if "terminal_observation" in info:
+                self._check("terminal observation", info["terminal_observation"][None], where)
+        return obs, rewards, dones, infos
+
+    @staticmethod
+    def _check(what: str, values: Any, where: str) -> None:
+        array = np.asarray(values, dtype=np.float64)
+        finite = np.isfinite(array.reshape(len(array), -1)).all(axis=1)
+        if not finite.all():
+            env_index = int(np.flatnonzero(~finite)[0])
+            raise ValueError(
+                f"The env returned a non-finite {what} at {where}, env index {env_index}: {array[env_index]}. "
+                "DCPU stops here so that the replay buffer and the dynamics model stay clean: fix the env, or wrap "
+                "it to replace or clip such values (for example gymnasium.wrappers.TransformObservation)."
+            )
+
+
+def atomic_write(path: pathlib.Path, write: Callable[[pathlib.Path], None]) -> None:
+    """
+    Write ``path`` through ``write(temporary_path)`` and rename it into place, so that a
+    crash during the write never leaves a truncated file where the last good one was.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+
+
+def with_suffix(path: str | pathlib.Path, suffix: str) -> pathlib.Path:
+    """The file name SB3 writes for ``path``: ``suffix`` is added when the path has none."""
+    path = pathlib.Path(path)
+    return path if path.suffix else path.with_suffix(suffix)
+
+
+class Snapshot:
+    """
+    The last good state of modules, optimizers and plain tensors, restored when an update diverges.
+
+    :param objects: Modules and optimizers (``state_dict``/``load_state_dict``) or tensors.
+    """
+
+    def __init__(self, objects: list[Any]) -> None:
+        self.objects = objects
+        self.states = [
+            obj.detach().clone() if isinstance(obj, th.Tensor) else copy.deepcopy(obj.state_dict()) for obj in objects
+        ]
+
+    def restore(self) -> None:
+        with th.no_grad():
+            for obj, state in zip(self.objects, self.states, strict=True):
+                if isinstance(obj, th.Tensor):
+                    obj.copy_(state)
+                else:
+                    obj.load_state_dict(state)
+
+
+def all_finite(*tensors: th.Tensor) -> bool:
+    return all(bool(th.isfinite(t).all()) for t in tensors)

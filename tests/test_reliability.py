@@ -1,0 +1,241 @@
+"""Faults survived and bad input rejected: kill and resume, Ctrl-C, divergence, NaN input, bad files."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_dcpu import DCPU
+from sb3_dcpu.checkpoints import latest_checkpoint, resume
+
+ENV_ID = "Pendulum-v1"
+OBS = np.random.default_rng(0).uniform(-1, 1, size=(8, 3)).astype(np.float32)
+
+
+def _all_finite(model: DCPU) -> bool:
+    return all(bool(th.isfinite(p).all()) for p in [*model.policy.parameters(), *model.dynamics.parameters()])
+
+
+def test_kill_and_resume_loses_nothing(tmp_path):
+    """A training process killed with SIGKILL resumes from its last checkpoint and finishes."""
+    script = tmp_path / "train.py"
+    script.write_text(
+        textwrap.dedent(
+            f"""
+            import time
+            from stable_baselines3.common.callbacks import CheckpointCallback, CallbackList, BaseCallback
+            from sb3_dcpu import DCPU
+
+            class Slow(BaseCallback):
+                def _on_step(self):
+                    time.sleep(0.01)
+                    return True
+
+            kwargs = dict(learning_starts=50, train_freq=25, gradient_steps=5, batch_size=32, ensemble_size=3,
+                          model_hidden_sizes=(32, 32), model_max_epochs=5, rollout_batch_size=32,
+                          policy_kwargs=dict(net_arch=[32, 32]))
+            model = DCPU("MlpPolicy", "{ENV_ID}", seed=0, **kwargs)
+            checkpoints = CheckpointCallback(save_freq=100, save_path=r"{tmp_path / "ckpt"}", save_replay_buffer=True)
+            model.learn(100_000, callback=CallbackList([checkpoints, Slow()]))
+            """
+        )
+    )
+    process = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        try:
+            model_path, buffer_path = latest_checkpoint(tmp_path / "ckpt")
+            if "300" in model_path.name and buffer_path is not None:
+                break
+        except FileNotFoundError:
+            pass
+        assert process.poll() is None, process.stderr.read().decode()[-2000:]
+        time.sleep(0.2)
+    else:
+        pytest.fail("no checkpoint at 300 steps within 300 s")
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert process.returncode == -signal.SIGKILL
+
+    # Atomic writes: no temporary file is left and every checkpoint is complete.
+    assert not [p for p in (tmp_path / "ckpt").iterdir() if p.name.startswith(".")]
+    model_path, buffer_path = latest_checkpoint(tmp_path / "ckpt")
+    steps = int(model_path.stem.split("_")[-2])
+    checkpoint = DCPU.load(model_path)
+    resumed = resume(tmp_path / "ckpt", env=make_vec_env(ENV_ID, seed=1))
+    assert resumed.num_timesteps == steps
+    # Every real transition the checkpoint held: SB3 calls the callback before it stores the
+    # step's own transition, so a checkpoint at N steps holds N - 1.
+    assert resumed.replay_buffer.pos == steps - 1
+    assert bool(resumed.dynamics.fitted)
+    th.testing.assert_close(resumed.dynamics.input_mean, checkpoint.dynamics.input_mean)
+    assert resumed.local_trust_region.lambda_ == pytest.approx(checkpoint.local_trust_region.lambda_)
+    assert resumed.conservative_trust_region.lambda_ == pytest.approx(checkpoint.conservative_trust_region.lambda_)
+    for copy in ("actor", "actor_q", "actor_prev", "critic", "critic_q"):
+        for a, b in zip(
+            getattr(resumed.policy, copy).parameters(), getattr(checkpoint.policy, copy).parameters(), strict=True
+        ):
+            th.testing.assert_close(a, b)
+    # The policy is the checkpoint's, not a fresh one.
+    np.testing.assert_allclose(resumed.predict(OBS, deterministic=True)[0], checkpoint.predict(OBS, deterministic=True)[0])
+    old_obs = resumed.replay_buffer.observations[: steps - 1].copy()
+    resumed.learn(100, reset_num_timesteps=False)
+    assert resumed.num_timesteps == steps + 100
+    np.testing.assert_array_equal(resumed.replay_buffer.observations[: steps - 1], old_obs)
+
+
+def test_atomic_save_keeps_the_last_good_file(tmp_path, monkeypatch):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, learning_starts=10)
+    model.save(tmp_path / "model")
+    good = (tmp_path / "model.zip").read_bytes()
+
+    def crash(*args, **kwargs):
+        raise KeyboardInterrupt  # killed mid-write
+
+    monkeypatch.setattr("stable_baselines3.common.base_class.save_to_zip_file", crash)
+    with pytest.raises(KeyboardInterrupt):
+        model.save(tmp_path / "model")
+    assert (tmp_path / "model.zip").read_bytes() == good
+    assert [p.name for p in tmp_path.iterdir()] == ["model.zip"]
+
+
+@pytest.mark.parametrize("where", ["callback", "policy update"])
+def test_ctrl_c_leaves_a_model_that_saves_loads_and_trains(tiny_kwargs, tmp_path, where):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
+
+    class Interrupt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == 120:
+                raise KeyboardInterrupt
+            return True
+
+    if where == "policy update":
+        original = model.conservative_learner.update
+        calls = []
+
+        def interrupted(*args, **kwargs):
+            calls.append(1)
+            if len(calls) == 3:
+                raise KeyboardInterrupt
+            return original(*args, **kwargs)
+
+        model.conservative_learner.update = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        model.learn(1000, callback=Interrupt() if where == "callback" else None)
+    assert _all_finite(model)
+    model.save(tmp_path / "interrupted")
+    loaded = DCPU.load(tmp_path / "interrupted", env=make_vec_env(ENV_ID, seed=1))
+    np.testing.assert_allclose(
+        loaded.predict(OBS, deterministic=True)[0], model.predict(OBS, deterministic=True)[0], atol=1e-6
+    )
+    loaded.learn(50, reset_num_timesteps=False)
+
+
+def test_a_transient_divergence_restores_the_last_good_weights(tiny_kwargs):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
+    original = model._batch_sampler
+    poisoned = []
+
+    def sampler(buffer, batch_size):
+        sample = original(buffer, batch_size)
+        if poisoned:
+            return sample
+        poisoned.append(1)
+
+        def poisoned_sample():  # one batch with a NaN reward
+            batch = sample()
+            rewards = batch.rewards.clone()
+            rewards[0] = float("nan")
+            return batch._replace(rewards=rewards)
+
+        return poisoned_sample
+
+    model._batch_sampler = sampler
+    model.learn(150)
+    assert model.divergences == 1
+    assert model.num_timesteps == 150
+    assert _all_finite(model)
+
+
+def test_a_persistent_divergence_raises_a_clear_error(tiny_kwargs):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, real_ratio=1.0, max_divergences=2, **tiny_kwargs)
+    model.learn(75)
+    model.replay_buffer.rewards[: model.replay_buffer.pos : 2] = np.nan  # poison the real data
+    with pytest.raises(RuntimeError, match="diverged 2 times in a row"):
+        model.learn(100, reset_num_timesteps=False)
+    assert _all_finite(model)
+
+
+def test_model_fit_leaves_out_non_finite_transitions():
+    from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+
+    model = DynamicsEnsemble(2, 1, ensemble_size=2, hidden_sizes=(16,))
+    obs, actions, next_obs, rewards = th.randn(200, 2), th.rand(200, 1), th.randn(200, 2), th.randn(200)
+    rewards[::10] = float("inf")
+    next_obs[5, 1] = float("nan")
+    stats = model.fit(obs, actions, next_obs, rewards, max_epochs=3)
+    assert stats["dropped_nonfinite"] == 21
+    assert not stats["diverged"]
+    assert all(bool(th.isfinite(t).all()) for t in [*model.parameters(), *model.buffers()])
+
+
+class _NanOnce(gym.Wrapper):
+    def __init__(self, env, at_step):
+        super().__init__(env)
+        self.at_step, self.steps = at_step, 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        if self.steps == self.at_step:
+            obs = obs.copy()
+            obs[0] = np.nan
+        return obs, reward, terminated, truncated, info
+
+
+def test_an_env_returning_nan_is_rejected_naming_the_step(tiny_kwargs, tmp_path):
+    env = make_vec_env(ENV_ID, seed=0, wrapper_class=_NanOnce, wrapper_kwargs=dict(at_step=60))
+    model = DCPU("MlpPolicy", env, seed=0, **tiny_kwargs)
+    with pytest.raises(ValueError, match="non-finite observation at step 60"):
+        model.learn(200)
+    # Nothing corrupt reached the replay buffer, and the model is still usable.
+    assert np.isfinite(model.replay_buffer.observations[: model.replay_buffer.pos]).all()
+    assert _all_finite(model)
+    model.save(tmp_path / "m")
+
+
+def test_a_replay_buffer_of_another_shape_is_rejected(tiny_kwargs, tmp_path):
+    other = DCPU("MlpPolicy", "MountainCarContinuous-v0", seed=0, **tiny_kwargs)
+    other.learn(60)
+    other.save_replay_buffer(tmp_path / "other")
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
+    model.learn(60)
+    before = model.replay_buffer
+    with pytest.raises(ValueError, match=r"observation shape \(2,\) != \(3,\)"):
+        model.load_replay_buffer(tmp_path / "other.pkl")
+    assert model.replay_buffer is before
+    (tmp_path / "broken.pkl").write_bytes((tmp_path / "other.pkl").read_bytes()[:100])
+    with pytest.raises(ValueError, match="not a readable replay buffer"):
+        model.load_replay_buffer(tmp_path / "broken.pkl")
+    assert model.replay_buffer is before
+
+
+def test_a_zip_whose_spaces_do_not_match_the_env_is_rejected(tiny_kwargs, tmp_path):
+    DCPU("MlpPolicy", ENV_ID, **tiny_kwargs).save(tmp_path / "pendulum")
+    with pytest.raises(ValueError, match="Observation spaces do not match"):
+        DCPU.load(tmp_path / "pendulum", env=make_vec_env("MountainCarContinuous-v0"))
+
+
+def test_predict_with_a_wrong_observation_shape_raises(tiny_kwargs):
+    model = DCPU("MlpPolicy", ENV_ID, **tiny_kwargs)
+    with pytest.raises(ValueError, match="Unexpected observation shape"):
+        model.predict(np.zeros(5, dtype=np.float32))
