@@ -760,7 +760,7 @@ class DCPU(OffPolicyAlgorithm):
             hallucination_dim=self.policy.hallucination_dim,
             beta=self.ofu_beta,
         )
-        start_obs = self.replay_buffer.sample(self.rollout_batch_size).observations
+        start_obs = self._sample_real(self.rollout_batch_size).observations
         length = rollout_length_at(self.rollout_length, self.num_timesteps)
         self.logger.record("model/rollout_length", length)
         actor = learner.actor
@@ -793,13 +793,18 @@ class DCPU(OffPolicyAlgorithm):
                 "learning_rate or model_learning_rate, or raise max_divergences."
             )
 
+    def _sample_real(self, n: int) -> ReplayBufferSamples:
+        """Real transitions in float32, whatever the observation dtype (MuJoCo's are float64)."""
+        batch = self.replay_buffer.sample(n)
+        return batch._replace(observations=batch.observations.float(), next_observations=batch.next_observations.float())
+
     def _batch_sampler(self, buffer: ModelBuffer, batch_size: int) -> Callable[[], ReplayBufferSamples]:
         n_real = int(round(self.real_ratio * batch_size))
 
         pad = self.policy.hallucination_dim
 
         def sample() -> ReplayBufferSamples:
-            real = self.replay_buffer.sample(n_real)
+            real = self._sample_real(n_real)
             if pad:  # real transitions happened with no hallucinated control: u = 0
                 real = real._replace(actions=th.cat([real.actions, real.actions.new_zeros(n_real, pad)], dim=1))
             if n_real == batch_size:

@@ -199,6 +199,16 @@ def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls, inner_optimizer):
     env.close()
 
 
+@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
+def test_float64_observations_of_mujoco_tasks(tiny_kwargs, inner_optimizer):
+    env = gym.make("InvertedPendulum-v5")
+    assert env.observation_space.dtype == np.float64
+    model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer)
+    model.learn(100)
+    assert model.termination_fn.__name__ == "inverted_pendulum_termination"
+    assert model.dynamics.fitted and model.conservative_buffer.observations.dtype == th.float32
+
+
 def test_set_env_checks_spaces_and_n_envs(tiny_kwargs):
     model = make_model(tiny_kwargs)
     model.set_env(make_vec_env(ENV_ID, seed=1))
