@@ -1,6 +1,6 @@
 """The main job: train DCPU on a task with a progress bar, then evaluate it.
 
-Usage: ``python -m sb3_dcpu [--env Pendulum-v1] [--timesteps 5000] [--seed 0] [--save PATH]``
+Usage: ``python -m sb3_dcpu [--env Pendulum-v1] [--timesteps 2000] [--seed 0] [--save PATH]``
 """
 
 import argparse
@@ -15,7 +15,7 @@ from sb3_dcpu import DCPU
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m sb3_dcpu", description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="Pendulum-v1", help="Gymnasium env id (default: Pendulum-v1)")
-    parser.add_argument("--timesteps", type=int, default=5000, help="real env steps to train for (default: 5000)")
+    parser.add_argument("--timesteps", type=int, default=2000, help="real env steps to train for (default: 2000)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation (default: 10)")
     parser.add_argument("--save", default=None, help="where to save the trained model (.zip), optional")

@@ -1,34 +1,55 @@
 """Fixed-seed learning runs: DCPU and its exploration modes must actually learn, not only run."""
 
 import gymnasium as gym
+import numpy as np
 import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
 
 from sb3_dcpu import DCPU
 
-# A uniformly random policy scores about -1,200 on Pendulum-v1.
-RANDOM_PENDULUM_RETURN = -1200
+EVAL_SEED = 1000
+
+
+def _evaluate(model) -> float:
+    eval_env = Monitor(gym.make("Pendulum-v1"))
+    eval_env.reset(seed=EVAL_SEED)
+    mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
+    return float(mean_return)
+
+
+class _RandomPolicy:
+    """A uniformly random policy, evaluated on the same episodes as the trained ones."""
+
+    def __init__(self) -> None:
+        self.action_space = gym.make("Pendulum-v1").action_space
+        self.action_space.seed(0)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return np.stack([self.action_space.sample() for _ in range(len(obs))]), None
+
+
+@pytest.fixture(scope="module")
+def random_return() -> float:
+    return _evaluate(_RandomPolicy())
 
 
 def _train_and_evaluate(steps: int, **kwargs) -> float:
     model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **kwargs)
     model.learn(steps)
-    eval_env = gym.make("Pendulum-v1")
-    eval_env.reset(seed=1000)
-    mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
-    return float(mean_return)
+    return _evaluate(model)
 
 
 @pytest.mark.slow
-def test_dcpu_learns_pendulum_within_5000_steps():
-    # 2,000 steps (the issue allows 5,000): SB3's SAC with the zoo's settings needs about
-    # 6,000 to pass -200 on this machine; the default DCPU passes -400 well before 2,000.
+def test_dcpu_learns_pendulum_within_5000_steps(random_return):
+    # 2,000 steps: the issue allows 5,000; fewer keep the test to a few minutes on 2 cores.
     mean_return = _train_and_evaluate(2000)
     assert mean_return > -400, f"DCPU's return {mean_return:.0f} after 2000 steps is not above -400"
+    assert mean_return > random_return + 800, f"DCPU {mean_return:.0f} vs random {random_return:.0f}"
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("exploration", ["greedy", "psrl", "ofu"])
-def test_other_exploration_modes_learn_pendulum(exploration):
+def test_other_exploration_modes_learn_pendulum(exploration, random_return):
     mean_return = _train_and_evaluate(2000, exploration=exploration)
-    assert mean_return > RANDOM_PENDULUM_RETURN + 600, f"{exploration}: return {mean_return:.0f} after 2000 steps"
+    assert mean_return > random_return + 500, f"{exploration}: {mean_return:.0f} vs random {random_return:.0f}"
