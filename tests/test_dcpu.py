@@ -219,7 +219,6 @@ def test_set_env_checks_spaces_and_n_envs(tiny_kwargs):
 
 
 def test_tensorboard_run_folders(tiny_kwargs, tmp_path):
-    pytest.importorskip("tensorboard")
     model = make_model(tiny_kwargs, tensorboard_log=str(tmp_path))
     model.learn(75)
     model.learn(75, reset_num_timesteps=False)

@@ -74,7 +74,6 @@ def test_loading_for_enjoy_does_not_allocate_the_replay_buffer(trained):
 
 
 def test_record_video(trained):
-    pytest.importorskip("moviepy")
     zoo("record_video", "--algo", "dcpu", "--env", "Pendulum-v1", "-f", "logs", "-n", "20", "-o", "videos", cwd=trained)
     assert list((trained / "videos").glob("*.mp4"))
 
