@@ -344,9 +344,8 @@ class DCPU(OffPolicyAlgorithm):
             self.model_max_epochs is None or (isinstance(self.model_max_epochs, int) and self.model_max_epochs >= 1),
             "None or an int >= 1",
         )
-        for name in ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq"):
-            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
-        for name in ("model_patience", "model_buffer_iterations", "max_divergences"):
+        positive_ints = ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq", "model_patience")
+        for name in (*positive_ints, "model_buffer_iterations", "max_divergences"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
         for name in ("learning_starts", "buffer_size"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 0, "an int >= 0")
@@ -409,7 +408,7 @@ class DCPU(OffPolicyAlgorithm):
             elif self.exploration != "dcpu":
                 raise ValueError(
                     f"{name}={value!r} has no effect with exploration={self.exploration!r}, whose policy update is "
-                    "unconstrained (paper, Algorithms 5 and 7): leave it unset, or use exploration='dcpu'."
+                    "unconstrained (paper, Algorithms 5-7): leave it unset, or use exploration='dcpu'."
                 )
             elif not runs:
                 ablation = "local_update" if name == "eta1" else "conservative_update"
