@@ -59,6 +59,10 @@ class TrustRegion(BaseCallback):
         """The threshold for the coming update; ``None`` means unconstrained."""
         raise NotImplementedError
 
+    def state_objects(self) -> list[Any]:
+        """The dual variable and its optimizer (what an update changes here), if constrained."""
+        return [obj for obj in (self.log_lambda, self.dual_optimizer) if obj is not None]
+
     # -------------------------------------------------------------- used by the update
     @property
     def lambda_(self) -> float:

@@ -90,9 +90,7 @@ class ConstrainedPPO:
         :return: Whether the update diverged (a non-finite loss): then the networks, optimizers
             and dual variable are back at their state from before this call.
         """
-        tensors = [] if self.trust_region.log_lambda is None else [self.trust_region.log_lambda]
-        dual = [] if self.trust_region.dual_optimizer is None else [self.trust_region.dual_optimizer]
-        snapshot = Snapshot([self.actor, self.value_net, *self.optimizers, *dual, *tensors])
+        snapshot = Snapshot([self.actor, self.value_net, *self.optimizers, *self.trust_region.state_objects()])
         advantages, returns = self.advantages(trajectories)
         valid = trajectories.valid.reshape(-1)
         obs = trajectories.observations.reshape(-1, trajectories.observations.shape[-1])[valid]

@@ -159,6 +159,5 @@ class ConstrainedSAC:
 
     def _state_objects(self) -> list[Any]:
         """Everything an update changes (restored together when it diverges)."""
-        tensors = [t for t in (self.log_ent_coef, self.trust_region.log_lambda) if t is not None]
-        dual = [] if self.trust_region.dual_optimizer is None else [self.trust_region.dual_optimizer]
-        return [self.actor, self.critic, self.critic_target, *self.optimizers, *dual, *tensors]
+        ent_coef = [] if self.log_ent_coef is None else [self.log_ent_coef]
+        return [self.actor, self.critic, self.critic_target, *self.optimizers, *ent_coef, *self.trust_region.state_objects()]
