@@ -8,21 +8,14 @@ DCPU's own, and those are what could grow.
 """
 
 import argparse
-import json
-import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-import stable_baselines3
-import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-import sb3_dcpu
+from benchmarks.common import RESULTS, pyplot, run_info, write_json
 from sb3_dcpu import DCPU
-
-RESULTS = Path(__file__).parent / "results"
 
 
 def rss_mib() -> float:
@@ -70,26 +63,15 @@ def main() -> None:
     half = steps >= args.steps / 2
     growth = float((rss[half][-1] - rss[half][0]) / rss[half][0])
     result = {
-        "command": " ".join(["python -m benchmarks.memory", *sys.argv[1:]]),
-        "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": th.get_num_threads()},
-        "versions": {
-            "sb3_dcpu": sb3_dcpu.__version__,
-            "stable_baselines3": stable_baselines3.__version__,
-            "torch": th.__version__,
-        },
+        **run_info("benchmarks.memory"),
         "seed": args.seed,
         "points": [
             {"steps": int(s), "rss_mib": float(r), "seconds": float(t)} for s, r, t in zip(steps, rss, seconds, strict=True)
         ],
         "growth_second_half": growth,
     }
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / f"{args.out}.json").write_text(json.dumps(result, indent=2))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    write_json(RESULTS / f"{args.out}.json", result)
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.plot(steps, rss)
     ax.axvline(args.buffer_size, color="gray", linestyle="--", label=f"replay buffer full ({args.buffer_size})")

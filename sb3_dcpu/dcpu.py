@@ -2,8 +2,10 @@
 
 import io
 import pathlib
+import time
 import zipfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -311,6 +313,8 @@ class DCPU(OffPolicyAlgorithm):
         self._last_model_fit_step: int | None = None
         self.divergences = 0
         self._consecutive_divergences = 0
+        # Seconds spent in each part of the iterations so far (model_fit, <procedure>_rollouts, <procedure>_updates).
+        self.timings: dict[str, float] = {}
         self._validate_hyperparameters()
         if self.env is not None and termination_fn == "auto":
             self.termination_fn = termination_fn_for(self._env_name())
@@ -714,16 +718,26 @@ class DCPU(OffPolicyAlgorithm):
 
         return flat(rb.observations), flat(rb.actions), flat(rb.next_observations), flat(rb.rewards).reshape(-1)
 
+    @contextmanager
+    def _timed(self, part: str) -> Iterator[None]:
+        """Wall-clock seconds of one part of an iteration: logged as ``time/<part>_s`` and summed in ``timings``."""
+        start = time.perf_counter()
+        yield
+        seconds = time.perf_counter() - start
+        self.timings[part] = self.timings.get(part, 0.0) + seconds
+        self.logger.record(f"time/{part}_s", seconds)
+
     def _fit_dynamics(self) -> None:
-        stats = self.dynamics.fit(
-            *self._real_transitions(),
-            batch_size=self.model_batch_size,
-            max_epochs=self.model_max_epochs,
-            patience=self.model_patience,
-            holdout_ratio=self.model_holdout_ratio,
-            bootstrap=self.model_bootstrap,
-            calibrate=self.calibrate,
-        )
+        with self._timed("model_fit"):
+            stats = self.dynamics.fit(
+                *self._real_transitions(),
+                batch_size=self.model_batch_size,
+                max_epochs=self.model_max_epochs,
+                patience=self.model_patience,
+                holdout_ratio=self.model_holdout_ratio,
+                bootstrap=self.model_bootstrap,
+                calibrate=self.calibrate,
+            )
         self._last_model_fit_step = self.num_timesteps
         self._record_divergence("the dynamics model fit", stats["diverged"])
         self.logger.record("model/dropped_nonfinite", stats["dropped_nonfinite"])
@@ -764,12 +778,18 @@ class DCPU(OffPolicyAlgorithm):
         self.logger.record("model/rollout_length", length)
         actor = learner.actor
         if isinstance(learner, ConstrainedPPO):
-            trajectories = imagined_trajectories(stepper, actor, start_obs, length)
+            with self._timed(f"{learner.name}_rollouts"):
+                trajectories = imagined_trajectories(stepper, actor, start_obs, length)
             disagreement = trajectories.disagreement
-            diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
+            with self._timed(f"{learner.name}_updates"):
+                diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
         else:
-            disagreement = branched_rollouts(stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer)
-            diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
+            with self._timed(f"{learner.name}_rollouts"):
+                disagreement = branched_rollouts(
+                    stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer
+                )
+            with self._timed(f"{learner.name}_updates"):
+                diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
         self._record_divergence(f"the {learner.name} policy update", diverged)
         if stepper.nonfinite:
             self.logger.record("model/nonfinite_predictions", stepper.nonfinite)

@@ -129,6 +129,9 @@ class DCPUPolicy(SACPolicy):
             raise ValueError("DCPU does not support gSDE (use_sde=True): its trust regions need Gaussian actors.")
         self.hallucination_dim = hallucination_dim
         self.value_functions = value_functions
+        if kwargs.get("optimizer_class", th.optim.Adam) is th.optim.Adam and kwargs.get("optimizer_kwargs") is None:
+            # One fused kernel per step instead of a loop over parameters (torch >= 2.4, CPU and CUDA).
+            kwargs["optimizer_kwargs"] = {"fused": True}
         super().__init__(*args, **kwargs)
 
     def _build(self, lr_schedule: Schedule) -> None:

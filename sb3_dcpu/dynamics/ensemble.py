@@ -103,7 +103,7 @@ class DynamicsEnsemble(nn.Module):
         self.register_buffer("fitted", th.zeros((), dtype=th.bool))
         # Per-output temperature of the predictive std, fitted by ``calibrate`` (1: uncalibrated).
         self.register_buffer("calibration_scale", th.ones(self.out_dim))
-        self.optimizer = th.optim.Adam(self.parameters(), lr=learning_rate, weight_decay=weight_decay)
+        self.optimizer = th.optim.Adam(self.parameters(), lr=learning_rate, weight_decay=weight_decay, fused=True)
 
     # ------------------------------------------------------------------ prediction
     def forward(self, normalized_inputs: th.Tensor) -> tuple[th.Tensor, th.Tensor | None]:

@@ -1,0 +1,131 @@
+"""The algorithms a benchmark can run, by name, each with the hyperparameters it is compared at.
+
+A spec is a name with optional overrides: ``dcpu``, ``sac``, ``greedy:gradient_steps=50``,
+``dcpu:eta2=None,steps=3000``. ``steps`` is the run's budget of real env steps (else the
+command's ``--steps``); every other key goes to the algorithm's constructor.
+
+- ``sac``: SB3's SAC with rl-zoo3's hyperparameters for the env (``hyperparams/sac.yml``),
+  or, for an env the zoo does not list, SB3's defaults with ``learning_starts`` 10,000
+  (1,000 when the budget is under 100,000 steps).
+- ``dcpu``: DCPU with this package's zoo entry for the env (``zoo_hyperparams/dcpu.yml``),
+  or its defaults.
+- the paper's other systems and DCPU's ablations, each the ``dcpu`` configuration with one
+  change: ``greedy``, ``psrl``, ``ofu``, ``local-only`` (no conservative update),
+  ``conservative-only`` (no locally greedy update), ``eta2-none``, ``eta2-adaptive``.
+- ``mbpo``: ``greedy`` at MBPO's settings (20 SAC updates and 400 model rollouts per real
+  step, 5% real data per batch), the stand-in for mbrl-lib's MBPO.
+"""
+
+import ast
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from stable_baselines3 import SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_dcpu import DCPU
+from sb3_dcpu.zoo.registry import default_config_path
+
+# Keys of a zoo YAML entry that describe the run, not the algorithm's constructor.
+_ZOO_ONLY_KEYS = ("n_timesteps", "policy", "normalize", "env_wrapper", "env_kwargs", "frame_stack", "callback")
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    "dcpu": {},
+    "greedy": {"exploration": "greedy"},
+    "psrl": {"exploration": "psrl"},
+    "ofu": {"exploration": "ofu"},
+    "local-only": {"conservative_update": False},
+    "conservative-only": {"local_update": False},
+    "eta2-none": {"eta2": None},
+    "eta2-adaptive": {"eta2": "adaptive"},
+}
+
+
+@dataclass
+class AlgoSpec:
+    """A parsed spec: the algorithm's name, its constructor overrides and its step budget."""
+
+    label: str
+    name: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    steps: int | None = None
+
+    @classmethod
+    def parse(cls, spec: str) -> "AlgoSpec":
+        name, _, rest = spec.partition(":")
+        if name not in (*VARIANTS, "sac", "mbpo"):
+            known = ", ".join((*VARIANTS, "sac", "mbpo"))
+            raise ValueError(f"Unknown algorithm {name!r} in spec {spec!r}: use one of {known}.")
+        overrides: dict[str, Any] = {}
+        for item in filter(None, rest.split(",")):
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise ValueError(f"Override {item!r} in spec {spec!r} is not key=value.")
+            overrides[key.strip()] = _literal(value.strip())
+        steps = overrides.pop("steps", None)
+        return cls(label=spec, name=name, overrides=overrides, steps=None if steps is None else int(steps))
+
+
+def _literal(text: str) -> Any:
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text  # a bare word such as adaptive or lin_0.1_0.01
+
+
+def zoo_entry(path: Path, env_id: str) -> dict[str, Any] | None:
+    """The hyperparameters a zoo YAML file gives for ``env_id``, without the run-level keys."""
+    entries = yaml.safe_load(path.read_text())
+    if env_id not in entries:
+        return None
+    entry = dict(entries[env_id])
+    for key in _ZOO_ONLY_KEYS:
+        entry.pop(key, None)
+    if isinstance(entry.get("policy_kwargs"), str):  # the zoo writes them as Python source
+        entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"dict": dict})  # noqa: S307 (a trusted package file)
+    return entry
+
+
+def sac_hyperparameters(env_id: str, budget: int) -> tuple[dict[str, Any], str]:
+    """SAC's hyperparameters for ``env_id`` and where they come from."""
+    import rl_zoo3
+
+    path = Path(rl_zoo3.__file__).parent / "hyperparams" / "sac.yml"
+    entry = zoo_entry(path, env_id)
+    if entry is not None:
+        return entry, f"rl-zoo3 {rl_zoo3.__version__} hyperparams/sac.yml[{env_id}]"
+    learning_starts = 10_000 if budget >= 100_000 else 1_000
+    return {"learning_starts": learning_starts}, f"SB3 defaults, learning_starts={learning_starts} (no rl-zoo3 entry)"
+
+
+def dcpu_hyperparameters(env_id: str) -> tuple[dict[str, Any], str]:
+    """DCPU's hyperparameters for ``env_id`` and where they come from."""
+    path = default_config_path()
+    entry = zoo_entry(path, env_id)
+    if entry is not None:
+        return entry, f"zoo_hyperparams/dcpu.yml[{env_id}]"
+    return {}, "DCPU defaults (no zoo_hyperparams/dcpu.yml entry)"
+
+
+def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[BaseAlgorithm], dict[str, Any], str]:
+    """The class, constructor keywords and their source for one spec on one env."""
+    if spec.name == "sac":
+        kwargs, source = sac_hyperparameters(env_id, budget)
+        return SAC, {**kwargs, **spec.overrides}, source
+    kwargs, source = dcpu_hyperparameters(env_id)
+    if spec.name == "mbpo":
+        train_freq = int(kwargs.get("train_freq", 25))
+        variant = {
+            "exploration": "greedy",
+            "gradient_steps": 20 * train_freq,
+            "rollout_batch_size": 400 * train_freq,
+            "real_ratio": 0.05,
+        }
+        source += " with MBPO's settings"
+    else:
+        variant = VARIANTS[spec.name]
+        if variant:
+            source += f" with {variant}"
+    return DCPU, {**kwargs, **variant, **spec.overrides}, source

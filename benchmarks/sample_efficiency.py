@@ -1,0 +1,247 @@
+"""Learning curves against real env steps and wall-clock time: DCPU, its variants and SAC side by side.
+
+``python -m benchmarks.sample_efficiency --env Pendulum-v1 --algos dcpu sac:steps=10000 --seeds 0 1 2``
+runs every (algorithm, seed) pair on this machine, evaluates each run every ``--eval-freq``
+real steps with a fixed protocol, and writes ``benchmarks/results/<experiment>.json`` and
+``<experiment>.png``. The protocol, fixed before any run: the deterministic policy, 5 episodes
+whose resets are seeded 10_000, 10_001, ... (the same episodes for every algorithm and seed),
+on an env separate from the training env. Wall-clock time is training time: the time spent
+in evaluations is subtracted. A uniformly random policy is evaluated on the same episodes.
+
+``--workers 2`` runs two runs at a time, each pinned to its own core with ``--threads``
+torch threads; the JSON records which. ``--append`` adds runs to an existing experiment
+file (a run with the same label and seed is replaced), so that an experiment can be grown.
+"""
+
+import argparse
+import json
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+
+import sb3_dcpu.envs  # noqa: F401 (registers the sb3_dcpu/ task ids)
+from benchmarks.algos import AlgoSpec, hyperparameters
+from benchmarks.common import RESULTS, pyplot, run_info, write_json
+
+EVAL_SEED = 10_000
+
+
+def evaluate(policy: Any, env: gym.Env, episodes: int) -> list[float]:
+    """Undiscounted returns of ``policy(obs) -> action`` on the protocol's seeded episodes."""
+    returns = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=EVAL_SEED + episode)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(policy(obs))
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return returns
+
+
+class EvalEvery(BaseCallback):
+    """Evaluate every ``freq`` real steps; record steps, mean return and training seconds so far."""
+
+    def __init__(self, make_env: Any, freq: int, episodes: int) -> None:
+        super().__init__()
+        self.env = make_env()
+        self.freq = freq
+        self.episodes = episodes
+        self.points: list[dict[str, float]] = []
+        self.eval_seconds = 0.0
+        self.start = 0.0
+
+    def _on_training_start(self) -> None:
+        self.start = time.perf_counter()
+        self._evaluate()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.freq == 0:
+            self._evaluate()
+        return True
+
+    def _evaluate(self) -> None:
+        started = time.perf_counter()
+        returns = evaluate(lambda obs: self.model.predict(obs, deterministic=True)[0], self.env, self.episodes)
+        point = {
+            "steps": int(self.num_timesteps),
+            "return": float(np.mean(returns)),
+            "return_std": float(np.std(returns)),
+            "train_seconds": started - self.start - self.eval_seconds,
+        }
+        self.eval_seconds += time.perf_counter() - started
+        self.points.append(point)
+
+
+def make_env_factory(env_id: str, max_episode_steps: int | None) -> Any:
+    def make() -> gym.Env:
+        return gym.make(env_id, max_episode_steps=max_episode_steps) if max_episode_steps else gym.make(env_id)
+
+    return make
+
+
+def run_one(job: dict[str, Any]) -> dict[str, Any]:
+    """Train one (algorithm, seed) pair with periodic evaluations; return its record."""
+    if job["threads"]:
+        th.set_num_threads(job["threads"])
+    spec = AlgoSpec.parse(job["spec"])
+    budget = spec.steps or job["steps"]
+    algo_class, kwargs, source = hyperparameters(spec, job["env"], budget)
+    make_env = make_env_factory(job["env"], job["max_episode_steps"])
+    model: BaseAlgorithm = algo_class("MlpPolicy", make_env(), seed=job["seed"], **kwargs)
+    evaluator = EvalEvery(make_env, job["eval_freq"], job["eval_episodes"])
+    started = time.perf_counter()
+    model.learn(budget, callback=evaluator)
+    total = time.perf_counter() - started
+    if model.num_timesteps % job["eval_freq"] != 0:  # the last point at the end of the budget
+        evaluator._evaluate()
+    record = {
+        "label": spec.label,
+        "algo": algo_class.__name__,
+        "seed": job["seed"],
+        "steps": int(model.num_timesteps),
+        "hyperparameters": {key: repr(value) for key, value in kwargs.items()},
+        "hyperparameter_source": source,
+        "torch_threads": th.get_num_threads(),
+        "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "train_seconds": total - evaluator.eval_seconds,
+        "points": evaluator.points,
+    }
+    timings = getattr(model, "timings", None)
+    if timings:
+        record["timings"] = dict(timings)
+    return record
+
+
+def _pin_to_core(cores: Any) -> None:
+    # Each worker takes one core of its own, so that parallel runs do not share one.
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {cores.get()})
+
+
+def random_return(env_id: str, max_episode_steps: int | None, episodes: int) -> float:
+    env = make_env_factory(env_id, max_episode_steps)()
+    env.action_space.seed(EVAL_SEED)
+    return float(np.mean(evaluate(lambda _: env.action_space.sample(), env, episodes)))
+
+
+def plot(result: dict[str, Any], path: Path) -> Path:
+    """Mean and min-max band over seeds, against real env steps and against training seconds."""
+    plt = pyplot()
+    fig, (by_steps, by_time) = plt.subplots(1, 2, figsize=(11, 4))
+    labels = list(dict.fromkeys(run["label"] for run in result["runs"]))
+    for label in labels:
+        runs = [run for run in result["runs"] if run["label"] == label]
+        n = min(len(run["points"]) for run in runs)
+        returns = np.array([[p["return"] for p in run["points"][:n]] for run in runs])
+        steps = np.array([p["steps"] for p in runs[0]["points"][:n]])
+        seconds = np.array([[p["train_seconds"] for p in run["points"][:n]] for run in runs]).mean(axis=0)
+        name = f"{label} ({len(runs)} seeds)"
+        for ax, x in ((by_steps, steps), (by_time, seconds)):
+            (line,) = ax.plot(x, returns.mean(axis=0), label=name)
+            ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), color=line.get_color(), alpha=0.2)
+    for ax, xlabel in ((by_steps, "real env steps"), (by_time, "training wall-clock seconds (mean over seeds)")):
+        if result.get("threshold") is not None:
+            ax.axhline(result["threshold"], color="gray", linestyle="--", linewidth=1)
+        ax.axhline(result["random_return"], color="black", linestyle=":", linewidth=1, label="random policy")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(f"eval return ({result['protocol']['eval_episodes']} episodes)")
+    by_steps.legend(fontsize=8)
+    fig.suptitle(f"{result['env']}: mean and min-max over seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="Pendulum-v1")
+    parser.add_argument("--algos", nargs="+", default=["dcpu", "sac"], help="specs, see benchmarks/algos.py")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--steps", type=int, default=3000, help="real env steps per run unless a spec sets steps=")
+    parser.add_argument("--eval-freq", type=int, default=250)
+    parser.add_argument("--eval-episodes", type=int, default=5)
+    parser.add_argument("--max-episode-steps", type=int, default=None, help="horizon (Pusher-v5: 150 as in the paper)")
+    parser.add_argument("--threshold", type=float, default=None, help="return the report counts steps and seconds to")
+    parser.add_argument("--experiment", default=None, help="result file name (default: the env id)")
+    parser.add_argument("--workers", type=int, default=1, help="runs at a time, each pinned to one core")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads per run (0: torch's default)")
+    parser.add_argument("--append", action="store_true", help="add the runs to an existing result file")
+    parser.add_argument("--out-dir", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    for spec in args.algos:
+        AlgoSpec.parse(spec)  # a typo fails here, before hours of runs
+    experiment = args.experiment or args.env
+    path = args.out_dir / f"{experiment}.json"
+    jobs = [
+        {
+            "spec": spec,
+            "seed": seed,
+            "env": args.env,
+            "steps": args.steps,
+            "eval_freq": args.eval_freq,
+            "eval_episodes": args.eval_episodes,
+            "max_episode_steps": args.max_episode_steps,
+            "threads": args.threads,
+        }
+        for seed in args.seeds
+        for spec in args.algos
+    ]
+    if args.workers > 1:
+        context = multiprocessing.get_context("spawn")
+        cores = context.Manager().Queue()
+        for core in sorted(os.sched_getaffinity(0))[: args.workers]:
+            cores.put(core)
+        with ProcessPoolExecutor(args.workers, context, initializer=_pin_to_core, initargs=(cores,)) as pool:
+            runs = list(pool.map(run_one, jobs))
+    else:
+        runs = [run_one(job) for job in jobs]
+
+    result: dict[str, Any] = {
+        "kind": "sample_efficiency",
+        "experiment": experiment,
+        "env": args.env,
+        "max_episode_steps": args.max_episode_steps,
+        "threshold": args.threshold,
+        "protocol": {
+            "eval_freq": args.eval_freq,
+            "eval_episodes": args.eval_episodes,
+            "eval_seeds": [EVAL_SEED + i for i in range(args.eval_episodes)],
+            "deterministic": True,
+        },
+        "random_return": random_return(args.env, args.max_episode_steps, args.eval_episodes),
+        "invocations": [],
+        "runs": [],
+    }
+    if args.append and path.exists():
+        previous = json.loads(path.read_text())
+        if previous["env"] != args.env or previous["protocol"] != result["protocol"]:
+            raise ValueError(f"{path} holds another env or eval protocol: use another --experiment name.")
+        new = {(run["label"], run["seed"]) for run in runs}
+        result["invocations"] = previous["invocations"]
+        result["runs"] = [run for run in previous["runs"] if (run["label"], run["seed"]) not in new]
+        result["threshold"] = args.threshold if args.threshold is not None else previous["threshold"]
+    invocation = {**run_info("benchmarks.sample_efficiency"), "workers": args.workers, "threads": args.threads}
+    result["invocations"].append(invocation)
+    for run in runs:
+        run["invocation"] = len(result["invocations"]) - 1
+    result["runs"] += runs
+    write_json(path, result)
+    plot(result, path.with_suffix(".png"))
+    print(f"wrote {path} and {path.with_suffix('.png')}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
