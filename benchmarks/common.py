@@ -4,6 +4,7 @@ import datetime
 import json
 import os
 import platform
+import shlex
 import sys
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -35,10 +36,11 @@ def versions() -> dict[str, str]:
     return found
 
 
-def run_info(module: str) -> dict[str, Any]:
-    """The exact command (as ``python -m <module> ...``), the machine and the package versions."""
+def run_info(module: str, argv: list[str] | None = None) -> dict[str, Any]:
+    """The exact command (``python -m <module>`` and ``argv``, else this process's arguments), the machine, the versions."""
+    arguments = sys.argv[1:] if argv is None else argv
     return {
-        "command": " ".join(["python -m", module, *sys.argv[1:]]),
+        "command": " ".join(["python -m", module, *(shlex.quote(a) for a in arguments)]),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "machine": {
             "platform": platform.platform(),

@@ -120,6 +120,9 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     timings = getattr(model, "timings", None)
     if timings:
         record["timings"] = dict(timings)
+    last = evaluator.points[-1]
+    print(f"{spec.label} seed {job['seed']}: return {last['return']:.1f} after {last['steps']} steps, "
+          f"{record['train_seconds']:.0f} s", flush=True)
     return record
 
 
@@ -201,8 +204,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.workers > 1:
         context = multiprocessing.get_context("spawn")
         cores = context.Manager().Queue()
-        for core in sorted(os.sched_getaffinity(0))[: args.workers]:
-            cores.put(core)
+        available = sorted(os.sched_getaffinity(0))
+        for worker in range(args.workers):  # more workers than cores share them round-robin
+            cores.put(available[worker % len(available)])
         with ProcessPoolExecutor(args.workers, context, initializer=_pin_to_core, initargs=(cores,)) as pool:
             runs = list(pool.map(run_one, jobs))
     else:
@@ -232,7 +236,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         result["invocations"] = previous["invocations"]
         result["runs"] = [run for run in previous["runs"] if (run["label"], run["seed"]) not in new]
         result["threshold"] = args.threshold if args.threshold is not None else previous["threshold"]
-    invocation = {**run_info("benchmarks.sample_efficiency"), "workers": args.workers, "threads": args.threads}
+    invocation = {**run_info("benchmarks.sample_efficiency", argv), "workers": args.workers, "threads": args.threads}
     result["invocations"].append(invocation)
     for run in runs:
         run["invocation"] = len(result["invocations"]) - 1

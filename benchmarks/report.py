@@ -1,0 +1,148 @@
+"""Markdown tables from the benchmark result files, for the README.
+
+``python -m benchmarks.report`` prints the tables of every ``benchmarks/results/*.json``;
+``--readme README.md`` rewrites the part of the README between
+``<!-- benchmarks:begin -->`` and ``<!-- benchmarks:end -->`` with them.
+
+Sample-efficiency tables: per algorithm, the median over seeds (and the range) of the real
+env steps and training seconds until the first evaluation at or above the threshold, the
+final return, and real env steps per training second. A seed that never reaches the
+threshold counts as infinitely slow, so a median over seeds that mostly failed reads
+"not reached".
+"""
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.common import RESULTS
+
+BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
+
+
+def first_reaching(points: list[dict[str, float]], threshold: float) -> dict[str, float] | None:
+    return next((p for p in points if p["return"] >= threshold), None)
+
+
+def _median_range(values: list[float], fmt: str) -> str:
+    finite = [v for v in values if math.isfinite(v)]
+    median = float(np.median(values))
+    if not math.isfinite(median):
+        return f"not reached ({len(finite)}/{len(values)} seeds did)"
+    spread = f" [{fmt.format(min(values))}–{fmt.format(max(values))}]" if len(values) > 1 else ""
+    unreached = f", {len(values) - len(finite)} seed(s) not reached" if len(finite) < len(values) else ""
+    return f"{fmt.format(median)}{spread}{unreached}"
+
+
+def summarize(result: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per algorithm label: medians over its seeds."""
+    rows = []
+    threshold = result.get("threshold")
+    for label in dict.fromkeys(run["label"] for run in result["runs"]):
+        runs = [run for run in result["runs"] if run["label"] == label]
+        row: dict[str, Any] = {
+            "label": label,
+            "seeds": sorted(run["seed"] for run in runs),
+            "budget": int(np.median([run["steps"] for run in runs])),
+            "final_return": [run["points"][-1]["return"] for run in runs],
+            "steps_per_second": [run["steps"] / run["train_seconds"] for run in runs],
+        }
+        if threshold is not None:
+            reached = [first_reaching(run["points"], threshold) for run in runs]
+            row["steps_to_threshold"] = [math.inf if p is None else p["steps"] for p in reached]
+            row["seconds_to_threshold"] = [math.inf if p is None else p["train_seconds"] for p in reached]
+        rows.append(row)
+    return rows
+
+
+def sample_efficiency_table(result: dict[str, Any]) -> str:
+    rows = summarize(result)
+    threshold = result.get("threshold")
+    horizon = f", horizon {result['max_episode_steps']}" if result.get("max_episode_steps") else ""
+    lines = [
+        f"**{result['env']}**{horizon}: random policy {result['random_return']:.0f}; "
+        f"evaluation every {result['protocol']['eval_freq']} steps, {result['protocol']['eval_episodes']} episodes.",
+        "",
+    ]
+    header = ["algorithm", "seeds", "budget (steps)"]
+    if threshold is not None:
+        header += [f"steps to ≥ {threshold:g}", f"seconds to ≥ {threshold:g}"]
+    baseline = next((row for row in rows if row["label"].partition(":")[0] == "sac"), None)
+    if threshold is not None and baseline is not None:
+        header += ["steps / SAC's (medians)"]
+    header += ["final return", "env steps / s"]
+    lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    for row in rows:
+        cells = [f"`{row['label']}`", " ".join(map(str, row["seeds"])), str(row["budget"])]
+        if threshold is not None:
+            cells += [_median_range(row["steps_to_threshold"], "{:.0f}"), _median_range(row["seconds_to_threshold"], "{:.0f}")]
+            if baseline is not None:
+                ours, theirs = (float(np.median(r["steps_to_threshold"])) for r in (row, baseline))
+                cells.append(f"{ours / theirs:.2f}" if math.isfinite(ours) and math.isfinite(theirs) and theirs > 0 else "–")
+        cells += [_median_range(row["final_return"], "{:.0f}"), _median_range(row["steps_per_second"], "{:.1f}")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def micro_table(result: dict[str, Any]) -> str:
+    lines = ["| hot path | ms | baseline | baseline ms | ratio |", "| --- | --- | --- | --- | --- |"]
+    for case in result["cases"]:
+        lines.append(
+            f"| {case['name']} | {case['ms']:.2f} | {case['baseline']} | {case['baseline_ms']:.2f} | {case['ratio']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def profile_table(result: dict[str, Any]) -> str:
+    total = result["seconds_per_iteration"]
+    lines = ["| part of one iteration | seconds | share |", "| --- | --- | --- |"]
+    for part, seconds in result["parts_per_iteration"].items():
+        lines.append(f"| {part} | {seconds:.3f} | {seconds / total:.0%} |")
+    lines.append(f"| **total** | {total:.3f} | 100% |")
+    return "\n".join(lines)
+
+
+TABLES = {"sample_efficiency": sample_efficiency_table, "micro": micro_table, "profile": profile_table}
+
+
+def report(results_dir: Path) -> str:
+    sections = []
+    for path in sorted(results_dir.glob("*.json")):
+        result = json.loads(path.read_text())
+        table = TABLES.get(result.get("kind", ""))
+        if table is None:
+            continue
+        commands = sorted({inv["command"] for inv in result.get("invocations", [result])})
+        machine = (result.get("invocations") or [result])[0]["machine"]
+        how = "; ".join(f"`{command}`" for command in commands)
+        sections.append(f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {machine['cpu']} ({machine['logical_cpus']} CPUs).</sub>")
+    return "\n\n".join(sections)
+
+
+def replace_between_markers(text: str, body: str) -> str:
+    if BEGIN not in text or END not in text:
+        raise ValueError(f"The README has no {BEGIN} ... {END} block to fill: add the two markers where the tables go.")
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    return f"{head}{BEGIN}\n{body}\n{END}{tail}"
+
+
+def main(argv: list[str] | None = None) -> str:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=RESULTS)
+    parser.add_argument("--readme", type=Path, default=None, help="rewrite this file's benchmarks block")
+    args = parser.parse_args(argv)
+    body = report(args.results)
+    if args.readme is not None:
+        args.readme.write_text(replace_between_markers(args.readme.read_text(), body))
+    else:
+        print(body)
+    return body
+
+
+if __name__ == "__main__":
+    main()

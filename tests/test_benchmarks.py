@@ -1,0 +1,96 @@
+"""The benchmark code on tiny budgets: it runs, writes valid JSON, the report reads it, the plots are PNGs."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from benchmarks import iteration_profile, micro, report, sample_efficiency
+from benchmarks.algos import AlgoSpec, hyperparameters
+from sb3_dcpu import DCPU
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+TINY_DCPU = "learning_starts=50,gradient_steps=2,batch_size=16,ensemble_size=2,model_max_epochs=2,rollout_batch_size=16"
+
+
+def test_spec_parsing() -> None:
+    spec = AlgoSpec.parse("greedy:gradient_steps=50,eta1=None,steps=3000")
+    assert (spec.name, spec.overrides, spec.steps) == ("greedy", {"gradient_steps": 50, "eta1": None}, 3000)
+    algo_class, kwargs, source = hyperparameters(AlgoSpec.parse("eta2-adaptive"), "Pendulum-v1", 1000)
+    assert algo_class is DCPU and kwargs["eta2"] == "adaptive" and "dcpu.yml" in source
+    _, kwargs, source = hyperparameters(AlgoSpec.parse("sac"), "Pendulum-v1", 1000)
+    assert kwargs["learning_rate"] == 1e-3 and "rl-zoo3" in source  # the zoo's Pendulum entry
+    _, kwargs, source = hyperparameters(AlgoSpec.parse("sac"), "InvertedPendulum-v5", 20_000)
+    assert kwargs == {"learning_starts": 1000} and "no rl-zoo3 entry" in source
+    _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo"), "Pendulum-v1", 1000)
+    assert (kwargs["exploration"], kwargs["gradient_steps"], kwargs["real_ratio"]) == ("greedy", 500, 0.05)
+    with pytest.raises(ValueError, match="Unknown algorithm 'dcpo'"):
+        AlgoSpec.parse("dcpo")
+    with pytest.raises(ValueError, match="not key=value"):
+        AlgoSpec.parse("dcpu:gradient_steps")
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_sample_efficiency_writes_results_the_report_reads(tmp_path: Path, workers: int) -> None:
+    def argv(*seeds: str) -> list[str]:
+        return ["--env", "Pendulum-v1", "--algos", "sac:learning_starts=50,batch_size=16", f"dcpu:{TINY_DCPU}",
+                "--seeds", *seeds, "--steps", "100", "--eval-freq", "50", "--eval-episodes", "1", "--threshold=-1e9",
+                "--out-dir", str(tmp_path), "--experiment", "tiny", "--workers", str(workers), "--threads", "1"]
+
+    sample_efficiency.main(argv("0", "1"))
+    result = json.loads((tmp_path / "tiny.json").read_text())
+    assert result["kind"] == "sample_efficiency" and result["protocol"]["eval_seeds"] == [10_000]
+    assert "--workers" in result["invocations"][0]["command"]
+    assert sorted((run["label"].partition(":")[0], run["seed"]) for run in result["runs"]) == [
+        ("dcpu", 0), ("dcpu", 1), ("sac", 0), ("sac", 1)
+    ]
+    for run in result["runs"]:
+        assert [p["steps"] for p in run["points"]] == [0, 50, 100]
+        assert all(p["train_seconds"] >= 0 for p in run["points"]) and run["torch_threads"] == 1
+        if workers == 2:
+            assert len(run["cpu_affinity"]) == 1  # pinned to one core
+    assert "model_fit" in next(run for run in result["runs"] if run["algo"] == "DCPU")["timings"]
+    assert (tmp_path / "tiny.png").read_bytes()[:8] == PNG_SIGNATURE
+
+    table = report.report(tmp_path)
+    # Every run passes a threshold of -1e9 at its first evaluation: 0 steps.
+    assert "`sac:learning_starts=50,batch_size=16`" in table and "| 0 1 | 100 | 0 [0–0] |" in table
+
+    # --append replaces a (label, seed) pair and keeps the others.
+    sample_efficiency.main([*argv("1"), "--append"])
+    appended = json.loads((tmp_path / "tiny.json").read_text())
+    assert len(appended["runs"]) == 4 and len(appended["invocations"]) == 2
+    assert {run["invocation"] for run in appended["runs"] if run["seed"] == 1} == {1}
+
+
+def test_append_refuses_another_protocol(tmp_path: Path) -> None:
+    argv = ["--algos", f"dcpu:{TINY_DCPU}", "--seeds", "0", "--steps", "50", "--eval-freq", "50"]
+    argv += ["--eval-episodes", "1", "--out-dir", str(tmp_path), "--experiment", "x"]
+    sample_efficiency.main(argv)
+    with pytest.raises(ValueError, match="another env or eval protocol"):
+        sample_efficiency.main([*argv[:-6], "--eval-episodes", "2", *argv[-4:], "--append"])
+
+
+def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
+    micro.main(["--envs", "Pendulum-v1", "--number", "1", "--repeats", "1", "--batch", "32"]
+               + ["--rollout-batch", "32", "--out", str(tmp_path / "micro.json")])
+    cases = json.loads((tmp_path / "micro.json").read_text())["cases"]
+    assert len(cases) == 4 and all(case["ms"] > 0 and case["ratio"] > 0 for case in cases)
+    iteration_profile.main(["--env", "Pendulum-v1", "--algo", f"dcpu:{TINY_DCPU}", "--steps", "100"]
+                           + ["--out", str(tmp_path / "profile.json")])
+    profile = json.loads((tmp_path / "profile.json").read_text())
+    assert profile["iterations"] == 4  # 100 steps / train_freq 25
+    parts = profile["parts_per_iteration"]
+    assert {"model_fit", "local_rollouts", "local_updates", "conservative_updates"} <= set(parts)
+    assert sum(parts.values()) == pytest.approx(profile["seconds_per_iteration"])
+    assert profile["top_ops"]
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{report.BEGIN}\nold\n{report.END}\noutro\n")
+    report.main(["--results", str(tmp_path), "--readme", str(readme)])
+    text = readme.read_text()
+    assert "old" not in text and "| model training step" in text and "| **total** |" in text
+    assert text.startswith("intro\n") and text.endswith("outro\n")
+    readme.write_text("no markers")
+    with pytest.raises(ValueError, match="no <!-- benchmarks:begin -->"):
+        report.main(["--results", str(tmp_path), "--readme", str(readme)])
