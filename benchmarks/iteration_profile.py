@@ -1,7 +1,8 @@
 """Where one DCPU iteration's time goes: model training, rollouts and each policy procedure.
 
 ``python -m benchmarks.iteration_profile --env Pendulum-v1 --steps 1000`` trains DCPU (``--algo``, a spec
-of ``benchmarks/algos.py``: by default its zoo hyperparameters for the env) and writes ``benchmarks/results/profile_<env>.json``:
+of ``benchmarks/algos.py``: by default its zoo hyperparameters for the env) and writes
+``benchmarks/results/profile_<env>.json``:
 the seconds per iteration of every part DCPU times itself (``DCPU.timings``; the model fit,
 which runs every ``model_train_freq`` steps, is spread over the iterations), the rest
 (acting in the env, SB3's bookkeeping), and the torch operators that dominate one iteration

@@ -119,7 +119,8 @@ def report(results_dir: Path) -> str:
         commands = sorted({inv["command"] for inv in result.get("invocations", [result])})
         machine = (result.get("invocations") or [result])[0]["machine"]
         how = "; ".join(f"`{command}`" for command in commands)
-        sections.append(f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {machine['cpu']} ({machine['logical_cpus']} CPUs).</sub>")
+        where = f"{machine['cpu']} ({machine['logical_cpus']} CPUs)"
+        sections.append(f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {where}.</sub>")
     return "\n\n".join(sections)
 
 

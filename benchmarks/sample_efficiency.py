@@ -121,8 +121,11 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     if timings:
         record["timings"] = dict(timings)
     last = evaluator.points[-1]
-    print(f"{spec.label} seed {job['seed']}: return {last['return']:.1f} after {last['steps']} steps, "
-          f"{record['train_seconds']:.0f} s", flush=True)
+    print(
+        f"{spec.label} seed {job['seed']}: return {last['return']:.1f} after {last['steps']} steps, "
+        f"{record['train_seconds']:.0f} s",
+        flush=True,
+    )
     return record
 
 

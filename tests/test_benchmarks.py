@@ -33,16 +33,40 @@ def test_spec_parsing() -> None:
 @pytest.mark.parametrize("workers", [1, 2])
 def test_sample_efficiency_writes_results_the_report_reads(tmp_path: Path, workers: int) -> None:
     def argv(*seeds: str) -> list[str]:
-        return ["--env", "Pendulum-v1", "--algos", "sac:learning_starts=50,batch_size=16", f"dcpu:{TINY_DCPU}",
-                "--seeds", *seeds, "--steps", "100", "--eval-freq", "50", "--eval-episodes", "1", "--threshold=-1e9",
-                "--out-dir", str(tmp_path), "--experiment", "tiny", "--workers", str(workers), "--threads", "1"]
+        return [
+            "--env",
+            "Pendulum-v1",
+            "--algos",
+            "sac:learning_starts=50,batch_size=16",
+            f"dcpu:{TINY_DCPU}",
+            "--seeds",
+            *seeds,
+            "--steps",
+            "100",
+            "--eval-freq",
+            "50",
+            "--eval-episodes",
+            "1",
+            "--threshold=-1e9",
+            "--out-dir",
+            str(tmp_path),
+            "--experiment",
+            "tiny",
+            "--workers",
+            str(workers),
+            "--threads",
+            "1",
+        ]
 
     sample_efficiency.main(argv("0", "1"))
     result = json.loads((tmp_path / "tiny.json").read_text())
     assert result["kind"] == "sample_efficiency" and result["protocol"]["eval_seeds"] == [10_000]
     assert "--workers" in result["invocations"][0]["command"]
     assert sorted((run["label"].partition(":")[0], run["seed"]) for run in result["runs"]) == [
-        ("dcpu", 0), ("dcpu", 1), ("sac", 0), ("sac", 1)
+        ("dcpu", 0),
+        ("dcpu", 1),
+        ("sac", 0),
+        ("sac", 1),
     ]
     for run in result["runs"]:
         assert [p["steps"] for p in run["points"]] == [0, 50, 100]
@@ -72,12 +96,15 @@ def test_append_refuses_another_protocol(tmp_path: Path) -> None:
 
 
 def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
-    micro.main(["--envs", "Pendulum-v1", "--number", "1", "--repeats", "1", "--batch", "32"]
-               + ["--rollout-batch", "32", "--out", str(tmp_path / "micro.json")])
+    micro.main(
+        ["--envs", "Pendulum-v1", "--number", "1", "--repeats", "1", "--batch", "32"]
+        + ["--rollout-batch", "32", "--out", str(tmp_path / "micro.json")]
+    )
     cases = json.loads((tmp_path / "micro.json").read_text())["cases"]
     assert len(cases) == 4 and all(case["ms"] > 0 and case["ratio"] > 0 for case in cases)
-    iteration_profile.main(["--env", "Pendulum-v1", "--algo", f"dcpu:{TINY_DCPU}", "--steps", "100"]
-                           + ["--out", str(tmp_path / "profile.json")])
+    iteration_profile.main(
+        ["--env", "Pendulum-v1", "--algo", f"dcpu:{TINY_DCPU}", "--steps", "100"] + ["--out", str(tmp_path / "profile.json")]
+    )
     profile = json.loads((tmp_path / "profile.json").read_text())
     assert profile["iterations"] == 4  # 100 steps / train_freq 25
     parts = profile["parts_per_iteration"]
