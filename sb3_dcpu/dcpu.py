@@ -21,8 +21,11 @@ from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
+from sb3_dcpu.inner.bptt import ConstrainedBPTT
+from sb3_dcpu.inner.mpc import ConstrainedDistillation
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
+from sb3_dcpu.planning import ModelPredictiveControl
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
 from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
@@ -38,6 +41,7 @@ from sb3_dcpu.rollouts import (
 from sb3_dcpu.trust_regions import TrustRegionSpec, make_trust_region
 
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
+Learner = ConstrainedSAC | ConstrainedPPO | ConstrainedBPTT | ConstrainedDistillation
 
 
 def _check_model_zip(path: pathlib.Path) -> None:
@@ -62,7 +66,7 @@ def _check_model_zip(path: pathlib.Path) -> None:
 
 
 EXPLORATION_MODES = ("dcpu", "greedy", "psrl", "ofu")
-INNER_OPTIMIZERS = ("sac", "ppo")
+INNER_OPTIMIZERS = ("sac", "ppo", "bptt", "mpc")
 
 
 class DCPU(OffPolicyAlgorithm):
@@ -111,7 +115,15 @@ class DCPU(OffPolicyAlgorithm):
         trajectories from real start states each iteration, PPO's clipped objective plus the
         same trust-region terms, a state-value function per procedure; ``gradient_steps``
         minibatch updates per procedure; real transitions are not mixed in, so ``real_ratio``
-        does not apply, and longer rollouts than SAC's suit it).
+        does not apply, and longer rollouts than SAC's suit it), ``"bptt"`` (Algorithm 3: the
+        return of ``bptt_horizon``-step rollouts through the differentiable ensemble plus a
+        learned terminal value, back-propagated into the actor; ``gradient_steps`` steps per
+        procedure, each on ``batch_size`` fresh real start states) or ``"mpc"`` (Algorithm 4,
+        POPLIN-A: CEM over action sequences under the mean model for the locally greedy
+        update and under the ensemble expectation for the conservative one, started from the
+        policy's own actions; each procedure's policy is distilled from the plans of
+        ``mpc_plan_states`` real states by behaviour cloning under its trust region, and the
+        real env steps come from the planner when ``mpc_act_with_planner``).
     :param exploration: How the policy is updated on the model (the data collection and model
         learning are the same for all): ``"dcpu"`` (the dual conservative update, Algorithm 8),
         ``"greedy"`` (Algorithm 5: one unconstrained SAC update on rollouts whose transitions
@@ -167,6 +179,20 @@ class DCPU(OffPolicyAlgorithm):
     :param ppo_ent_coef: PPO's entropy bonus.
     :param ppo_vf_coef: Weight of PPO's value loss.
     :param ppo_max_grad_norm: Gradient-norm clipping of PPO's updates.
+    :param bptt_horizon: Rollout length of ``inner_optimizer="bptt"`` (short keeps the
+        gradients through the model stable).
+    :param bptt_max_grad_norm: Gradient-norm clipping of the BPTT actor and value updates.
+    :param mpc_horizon: Planning horizon of ``inner_optimizer="mpc"``.
+    :param mpc_population: Candidate action sequences per CEM round.
+    :param mpc_elites: Sequences CEM refits its Gaussian to.
+    :param mpc_iterations: CEM rounds per plan.
+    :param mpc_init_std: Initial std of CEM's Gaussian around the policy's actions (action
+        scale [-1, 1]).
+    :param mpc_plan_states: Real start states planned from per procedure and iteration, whose
+        plans the policy is distilled from.
+    :param mpc_act_with_planner: Whether the real env steps of ``learn`` come from the planner
+        (else from the distilled policy). ``predict(..., use_planner=True)`` plans outside
+        ``learn``; by default ``predict`` uses the distilled policy.
     :param max_divergences: A non-finite loss in a model fit or a policy update restores that
         part's last good weights and training goes on (logged as ``train/divergences``); this
         many in a row raise a ``RuntimeError``.
@@ -237,6 +263,15 @@ class DCPU(OffPolicyAlgorithm):
         ppo_ent_coef: float = 0.0,
         ppo_vf_coef: float = 0.5,
         ppo_max_grad_norm: float = 0.5,
+        bptt_horizon: int = 5,
+        bptt_max_grad_norm: float = 1.0,
+        mpc_horizon: int = 15,
+        mpc_population: int = 100,
+        mpc_elites: int = 10,
+        mpc_iterations: int = 3,
+        mpc_init_std: float = 0.5,
+        mpc_plan_states: int = 32,
+        mpc_act_with_planner: bool = True,
         max_divergences: int = 10,
         reward_fn: RewardFn | None = None,
         termination_fn: TerminationFn | str | None = "auto",
@@ -305,6 +340,15 @@ class DCPU(OffPolicyAlgorithm):
         self.ppo_ent_coef = ppo_ent_coef
         self.ppo_vf_coef = ppo_vf_coef
         self.ppo_max_grad_norm = ppo_max_grad_norm
+        self.bptt_horizon = bptt_horizon
+        self.bptt_max_grad_norm = bptt_max_grad_norm
+        self.mpc_horizon = mpc_horizon
+        self.mpc_population = mpc_population
+        self.mpc_elites = mpc_elites
+        self.mpc_iterations = mpc_iterations
+        self.mpc_init_std = mpc_init_std
+        self.mpc_plan_states = mpc_plan_states
+        self.mpc_act_with_planner = mpc_act_with_planner
         self.max_divergences = max_divergences
         self.reward_fn = reward_fn
         self.termination_fn = termination_fn
@@ -313,8 +357,9 @@ class DCPU(OffPolicyAlgorithm):
         self._last_model_fit_step: int | None = None
         self.divergences = 0
         self._consecutive_divergences = 0
-        # Seconds spent in each part of the iterations so far (model_fit, <procedure>_rollouts, <procedure>_updates).
+        # Seconds spent in each part of the iterations so far (model_fit, <procedure>_rollouts, <procedure>_updates, ...).
         self.timings: dict[str, float] = {}
+        self.planner_steps = 0  # env steps acted by the mpc planner
         self._validate_hyperparameters()
         if self.env is not None and termination_fn == "auto":
             self.termination_fn = termination_fn_for(self._env_name())
@@ -342,14 +387,26 @@ class DCPU(OffPolicyAlgorithm):
         check("ppo_gae_lambda", 0 <= self.ppo_gae_lambda <= 1, "a float in [0, 1]")
         for name in ("ppo_ent_coef", "ppo_vf_coef"):
             check(name, getattr(self, name) >= 0, ">= 0")
-        check("ppo_max_grad_norm", self.ppo_max_grad_norm > 0, "> 0")
+        for name in ("ppo_max_grad_norm", "bptt_max_grad_norm", "mpc_init_std"):
+            check(name, getattr(self, name) > 0, "> 0")
+        check(
+            "mpc_elites",
+            isinstance(self.mpc_elites, int) and 1 <= self.mpc_elites <= self.mpc_population,
+            f"an int in [1, mpc_population={self.mpc_population}]",
+        )
+        if self.exploration == "ofu" and self.inner_optimizer in ("bptt", "mpc"):
+            raise ValueError(
+                f"exploration='ofu' needs a learner that optimizes the hallucinated controls, which "
+                f"inner_optimizer={self.inner_optimizer!r} does not: use inner_optimizer='sac' or 'ppo'."
+            )
         check(
             "model_max_epochs",
             self.model_max_epochs is None or (isinstance(self.model_max_epochs, int) and self.model_max_epochs >= 1),
             "None or an int >= 1",
         )
         positive_ints = ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq", "model_patience")
-        for name in (*positive_ints, "model_buffer_iterations", "max_divergences"):
+        backend_ints = ("bptt_horizon", "mpc_horizon", "mpc_population", "mpc_iterations", "mpc_plan_states")
+        for name in (*positive_ints, *backend_ints, "model_buffer_iterations", "max_divergences"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
         for name in ("learning_starts", "buffer_size"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 0, "an int >= 0")
@@ -468,7 +525,7 @@ class DCPU(OffPolicyAlgorithm):
         obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
         if self.exploration == "ofu":
             self.policy_kwargs = {**self.policy_kwargs, "hallucination_dim": obs_dim}
-        if self.inner_optimizer == "ppo":
+        if self.inner_optimizer in ("ppo", "bptt"):
             self.policy_kwargs = {**self.policy_kwargs, "value_functions": True}
         super()._setup_model()
         self._create_aliases()
@@ -501,8 +558,8 @@ class DCPU(OffPolicyAlgorithm):
         policy = self.policy
         # greedy/psrl/ofu: the KL to pi_{t-1} is only logged (how far one iteration moves).
         conservative_reference = policy.actor_q if self.exploration == "dcpu" else policy.actor_prev
-        self.local_learner: ConstrainedSAC | ConstrainedPPO
-        self.conservative_learner: ConstrainedSAC | ConstrainedPPO
+        self.local_learner: Learner
+        self.conservative_learner: Learner
         if self.inner_optimizer == "sac":
             sac_kwargs: dict[str, Any] = dict(
                 gamma=self.gamma,
@@ -530,6 +587,21 @@ class DCPU(OffPolicyAlgorithm):
                 self.conservative_trust_region,
                 **sac_kwargs,
             )
+        elif self.inner_optimizer == "bptt":
+            bptt_kwargs: dict[str, Any] = dict(
+                gamma=self.gamma, horizon=self.bptt_horizon, max_grad_norm=self.bptt_max_grad_norm
+            )
+            self.local_learner = ConstrainedBPTT(
+                "local", policy.actor_q, policy.actor_prev, policy.value_q, self.local_trust_region, **bptt_kwargs
+            )
+            self.conservative_learner = ConstrainedBPTT(
+                update_name, policy.actor, conservative_reference, policy.value, self.conservative_trust_region, **bptt_kwargs
+            )
+        elif self.inner_optimizer == "mpc":
+            self.local_learner = ConstrainedDistillation("local", policy.actor_q, policy.actor_prev, self.local_trust_region)
+            self.conservative_learner = ConstrainedDistillation(
+                update_name, policy.actor, conservative_reference, self.conservative_trust_region
+            )
         else:
             ppo_kwargs: dict[str, Any] = dict(
                 gamma=self.gamma,
@@ -551,6 +623,19 @@ class DCPU(OffPolicyAlgorithm):
         capacity = self.rollout_batch_size * max_length * self.model_buffer_iterations
         self.local_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
         self.conservative_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
+        self.planner = ModelPredictiveControl(
+            self.dynamics,
+            horizon=self.mpc_horizon,
+            population=self.mpc_population,
+            elites=self.mpc_elites,
+            iterations=self.mpc_iterations,
+            init_std=self.mpc_init_std,
+            gamma=self.gamma,
+            reward_fn=self.reward_fn,
+            termination_fn=self.termination_fn,  # type: ignore[arg-type]
+            unscale_action=self._unscale_action,
+        )
+        self._planning_in_learn = False
         low = th.as_tensor(self.action_space.low, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
         high = th.as_tensor(self.action_space.high, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
         self._action_low, self._action_high = low, high
@@ -573,6 +658,7 @@ class DCPU(OffPolicyAlgorithm):
             "conservative_learner",
             "local_buffer",
             "conservative_buffer",
+            "planner",
             "_action_low",
             "_action_high",
         ]
@@ -588,7 +674,7 @@ class DCPU(OffPolicyAlgorithm):
             "dynamics.optimizer",
         ]
         variables: list[str] = []
-        if self.inner_optimizer == "ppo":
+        if self.inner_optimizer in ("ppo", "bptt"):
             state_dicts += ["policy.value.optimizer", "policy.value_q.optimizer"]
         for name in ("local_learner", "conservative_learner"):
             if getattr(getattr(self, name), "ent_coef_optimizer", None) is not None:
@@ -646,6 +732,49 @@ class DCPU(OffPolicyAlgorithm):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        # The mpc back end collects its real data with the planner (POPLIN's data collection).
+        self._planning_in_learn = self.inner_optimizer == "mpc" and self.mpc_act_with_planner
+        try:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        finally:
+            self._planning_in_learn = False
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+        use_planner: bool | None = None,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """
+        SB3's ``predict``; with ``inner_optimizer="mpc"`` it can also plan.
+
+        :param use_planner: ``True``: the planner's first action (CEM under the ensemble
+            expectation, started from the policy's actions); ``False``: the distilled policy's.
+            ``None`` (default): the policy, except for ``learn``'s own env steps when
+            ``mpc_act_with_planner`` (the planner's cost per step is then logged as
+            ``mpc/planner_ms_per_step``).
+        """
+        planning = self._planning_in_learn if use_planner is None else use_planner
+        if planning and self.inner_optimizer != "mpc":
+            raise ValueError(f"use_planner=True needs inner_optimizer='mpc'; this model uses {self.inner_optimizer!r}.")
+        if not planning or not bool(self.dynamics.fitted):
+            if use_planner:
+                raise ValueError("use_planner=True needs a fitted dynamics model: call learn() first.")
+            return super().predict(observation, state, episode_start, deterministic)
+        self.policy.set_training_mode(False)
+        obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
+        with self._timed("planner"):
+            plan = self.planner.plan(self.policy.actor, obs_tensor.float(), "ensemble")
+        self.planner_steps += plan.actions.shape[0]
+        actions = self.policy.unscale_action(plan.actions[:, 0].cpu().numpy())
+        actions = np.clip(actions, self.action_space.low, self.action_space.high)  # type: ignore[attr-defined]
+        return (actions if vectorized else actions.squeeze(axis=0)), state
 
     @classmethod
     def load(  # type: ignore[override]
@@ -755,14 +884,14 @@ class DCPU(OffPolicyAlgorithm):
 
     def _improve(
         self,
-        learner: ConstrainedSAC | ConstrainedPPO,
+        learner: Learner,
         buffer: ModelBuffer,
         mode: str,
         gradient_steps: int,
         batch_size: int,
         member: int | None = None,
     ) -> float:
-        """Model rollouts of ``learner``'s actor, then its updates; returns the ensemble disagreement along them."""
+        """Model rollouts (or plans) of ``learner``'s actor, then its updates; returns the ensemble disagreement along them."""
         stepper = ModelStepper(
             self.dynamics,
             mode=mode,
@@ -773,23 +902,39 @@ class DCPU(OffPolicyAlgorithm):
             hallucination_dim=self.policy.hallucination_dim,
             beta=self.ofu_beta,
         )
-        start_obs = self._sample_real(self.rollout_batch_size).observations
-        length = rollout_length_at(self.rollout_length, self.num_timesteps)
-        self.logger.record("model/rollout_length", length)
         actor = learner.actor
-        if isinstance(learner, ConstrainedPPO):
-            with self._timed(f"{learner.name}_rollouts"):
-                trajectories = imagined_trajectories(stepper, actor, start_obs, length)
-            disagreement = trajectories.disagreement
-            with self._timed(f"{learner.name}_updates"):
-                diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
-        else:
-            with self._timed(f"{learner.name}_rollouts"):
-                disagreement = branched_rollouts(
-                    stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer
+        if isinstance(learner, ConstrainedBPTT):
+            self.logger.record("model/rollout_length", self.bptt_horizon)
+            with self._timed(f"{learner.name}_updates"):  # the rollouts are part of each gradient step
+                diverged, disagreement = learner.update(
+                    stepper, lambda: self._sample_real(batch_size).observations, gradient_steps, self.logger
                 )
+        elif isinstance(learner, ConstrainedDistillation):
+            self.logger.record("model/rollout_length", self.mpc_horizon)
+            start_obs = self._sample_real(self.mpc_plan_states).observations
+            with self._timed(f"{learner.name}_planning"):
+                plan = self.planner.plan(actor, start_obs, mode, member)
+                with th.inference_mode():
+                    disagreement = float(stepper(start_obs, plan.actions[:, 0]).disagreement)
             with self._timed(f"{learner.name}_updates"):
-                diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
+                diverged = learner.update(plan, gradient_steps, batch_size, self.logger)
+        else:
+            start_obs = self._sample_real(self.rollout_batch_size).observations
+            length = rollout_length_at(self.rollout_length, self.num_timesteps)
+            self.logger.record("model/rollout_length", length)
+            if isinstance(learner, ConstrainedPPO):
+                with self._timed(f"{learner.name}_rollouts"):
+                    trajectories = imagined_trajectories(stepper, actor, start_obs, length)
+                disagreement = trajectories.disagreement
+                with self._timed(f"{learner.name}_updates"):
+                    diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
+            else:
+                with self._timed(f"{learner.name}_rollouts"):
+                    disagreement = branched_rollouts(
+                        stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer
+                    )
+                with self._timed(f"{learner.name}_updates"):
+                    diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
         self._record_divergence(f"the {learner.name} policy update", diverged)
         if stepper.nonfinite:
             self.logger.record("model/nonfinite_predictions", stepper.nonfinite)
@@ -866,5 +1011,7 @@ class DCPU(OffPolicyAlgorithm):
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if self.planner_steps:
+            self.logger.record("mpc/planner_ms_per_step", 1e3 * self.timings["planner"] / self.planner_steps)
         self.logger.record("model/local_buffer_size", self.local_buffer.size)
         self.logger.record("model/conservative_buffer_size", self.conservative_buffer.size)

@@ -16,6 +16,11 @@ TINY: dict[str, Any] = dict(
     model_train_freq=50,
     rollout_batch_size=32,
     policy_kwargs=dict(net_arch=[32, 32]),
+    bptt_horizon=3,
+    mpc_horizon=5,
+    mpc_population=16,
+    mpc_elites=4,
+    mpc_plan_states=8,
 )
 
 

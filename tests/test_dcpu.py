@@ -25,9 +25,14 @@ def make_model(kwargs, env=ENV_ID, **extra):
 
 SAC_KEYS = ["local/critic_loss", "local/ent_coef", "conservative/critic_loss"]
 PPO_KEYS = ["local/value_loss", "local/clip_fraction", "conservative/value_loss", "conservative/clip_fraction"]
+BPTT_KEYS = ["local/model_return", "local/value_loss", "local/grad_norm", "conservative/model_return"]
+MPC_KEYS = ["local/bc_loss", "conservative/bc_loss", "mpc/planner_ms_per_step", "time/conservative_planning_s"]
+INNER_OPTIMIZERS = ["sac", "ppo", "bptt", "mpc"]
 
 
-@pytest.mark.parametrize("inner_optimizer, specific_keys", [("sac", SAC_KEYS), ("ppo", PPO_KEYS)])
+@pytest.mark.parametrize(
+    "inner_optimizer, specific_keys", [("sac", SAC_KEYS), ("ppo", PPO_KEYS), ("bptt", BPTT_KEYS), ("mpc", MPC_KEYS)]
+)
 def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, specific_keys):
     from stable_baselines3.common.logger import configure
 
@@ -59,7 +64,7 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, s
         assert key in header, key
 
 
-@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
+@pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
 def test_save_load_round_trip(tiny_kwargs, tmp_path, inner_optimizer):
     model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
     model.learn(150)
@@ -86,7 +91,7 @@ def test_save_load_round_trip(tiny_kwargs, tmp_path, inner_optimizer):
     assert loaded.local_trust_region.lambda_ == pytest.approx(model.local_trust_region.lambda_)
     if inner_optimizer == "sac":
         assert loaded.conservative_learner.log_ent_coef.item() == pytest.approx(model.conservative_learner.log_ent_coef.item())
-    else:
+    elif inner_optimizer in ("ppo", "bptt"):  # their state-value networks and optimizers
         assert "policy.value.optimizer" in params
     # Training continues.
     loaded.learn(50, reset_num_timesteps=False)
@@ -147,7 +152,7 @@ def test_same_seed_same_run(tiny_kwargs):
     assert not np.array_equal(first[0], other[0])
 
 
-@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
+@pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
 def test_eval_and_checkpoint_callbacks(tiny_kwargs, tmp_path, inner_optimizer):
     model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
     eval_callback = EvalCallback(
@@ -186,7 +191,10 @@ def test_progress_bar_and_functional_callback(tiny_kwargs):
     assert len(calls) == 75
 
 
-@pytest.mark.parametrize("vec_env_cls, inner_optimizer", [(DummyVecEnv, "sac"), (SubprocVecEnv, "sac"), (DummyVecEnv, "ppo")])
+@pytest.mark.parametrize(
+    "vec_env_cls, inner_optimizer",
+    [(DummyVecEnv, "sac"), (SubprocVecEnv, "sac"), (DummyVecEnv, "ppo"), (DummyVecEnv, "bptt"), (DummyVecEnv, "mpc")],
+)
 def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls, inner_optimizer):
     env = make_vec_env(ENV_ID, n_envs=2, seed=0, vec_env_cls=vec_env_cls)
     model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer)
@@ -199,7 +207,7 @@ def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls, inner_optimizer):
     env.close()
 
 
-@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
+@pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
 def test_float64_observations_of_mujoco_tasks(tiny_kwargs, inner_optimizer):
     env = gym.make("InvertedPendulum-v5")
     assert env.observation_space.dtype == np.float64
@@ -336,6 +344,9 @@ def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rol
         (dict(exploration="greedy", local_update=False), "local_update=False is an ablation"),
         (dict(local_update=False, eta1=0.2), "eta1=0.2 has no effect with local_update=False"),
         (dict(conservative_update=False, eta2="adaptive"), "eta2='adaptive' has no effect with conservative_update=False"),
+        (dict(exploration="ofu", inner_optimizer="bptt"), "exploration='ofu' needs a learner"),
+        (dict(exploration="ofu", inner_optimizer="mpc"), "inner_optimizer='mpc' does not"),
+        (dict(inner_optimizer="mpc", mpc_elites=200), "mpc_elites=200 is invalid"),
     ],
 )
 def test_combinations_that_make_no_sense_are_rejected(tiny_kwargs, kwargs, match):
@@ -343,19 +354,27 @@ def test_combinations_that_make_no_sense_are_rejected(tiny_kwargs, kwargs, match
         make_model(tiny_kwargs, **kwargs)
 
 
+UPDATE_STRUCTURES = [
+    (dict(), ("local", "conservative"), 0.1, 0.1),
+    (dict(local_update=False), ("conservative",), None, 0.1),
+    (dict(conservative_update=False), ("local",), 0.1, None),
+    (dict(exploration="greedy"), ("greedy",), None, None),
+    (dict(exploration="psrl"), ("psrl",), None, None),
+    (dict(exploration="ofu"), ("ofu",), None, None),
+]
+
+
 @pytest.mark.parametrize(
-    "kwargs, prefixes, eta1, eta2",
+    "inner_optimizer, kwargs, prefixes, eta1, eta2",
     [
-        (dict(), ("local", "conservative"), 0.1, 0.1),
-        (dict(local_update=False), ("conservative",), None, 0.1),
-        (dict(conservative_update=False), ("local",), 0.1, None),
-        (dict(exploration="greedy"), ("greedy",), None, None),
-        (dict(exploration="psrl"), ("psrl",), None, None),
-        (dict(exploration="ofu"), ("ofu",), None, None),
+        (inner, *case)
+        for inner in INNER_OPTIMIZERS
+        for case in UPDATE_STRUCTURES
+        # OFU's hallucinated controls need a learner that optimizes them (rejected: see above).
+        if not (case[0].get("exploration") == "ofu" and inner in ("bptt", "mpc"))
     ],
 )
-@pytest.mark.parametrize("inner_optimizer", ["sac", "ppo"])
-def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, kwargs, prefixes, eta1, eta2, inner_optimizer):
+def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, inner_optimizer, kwargs, prefixes, eta1, eta2):
     from stable_baselines3.common.logger import configure
 
     model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, rollout_length=3, **kwargs)

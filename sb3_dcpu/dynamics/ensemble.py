@@ -180,6 +180,25 @@ class DynamicsEnsemble(nn.Module):
         reward = target[:, self.obs_dim] if self.learn_reward else None
         return ModelStep(next_obs, reward, disagreement)
 
+    def step_members(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor | None]:
+        """
+        Every member propagates its own states (PETS's "TS-inf" particles): the expectation
+        over the ensemble of a whole trajectory, at the cost of one batched forward pass.
+
+        :param obs: ``[E, batch, obs_dim]`` raw observations, row ``e`` for member ``e``.
+        :param actions: ``[E, batch, action_dim]`` (or ``[batch, action_dim]`` for all members).
+        :return: next observations ``[E, batch, obs_dim]`` (probabilistic members sample their
+            Gaussian, its std scaled by the calibration temperature) and the learned rewards
+            ``[E, batch]`` (``None`` when a known reward function is used).
+        """
+        actions = actions.expand(obs.shape[0], -1, -1) if actions.dim() == 2 else actions
+        mean, logvar = self(self.normalize_inputs(obs, actions))
+        if logvar is not None:
+            mean = mean + th.randn_like(mean) * (0.5 * logvar).exp() * self.calibration_scale
+        target = mean * self.target_std + self.target_mean
+        next_obs = th.clamp(obs + target[..., : self.obs_dim], self.obs_low, self.obs_high)
+        return next_obs, (target[..., self.obs_dim] if self.learn_reward else None)
+
     @staticmethod
     def _sample(mean: th.Tensor, logvar: th.Tensor | None, members: th.Tensor, rows: th.Tensor) -> th.Tensor:
         """Row ``i`` from member ``members[i]``, sampled from its Gaussian when probabilistic."""

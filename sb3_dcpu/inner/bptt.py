@@ -1,0 +1,150 @@
+"""The BPTT inner optimizer: policy gradients back-propagated through the learned model."""
+
+from collections.abc import Callable
+
+import torch as th
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.sac.policies import Actor
+from torch import nn
+from torch.nn import functional as F
+
+from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.policies import ValueNetwork
+from sb3_dcpu.reliability import Snapshot, all_finite
+from sb3_dcpu.rollouts import ModelStepper
+from sb3_dcpu.trust_regions import TrustRegion
+
+
+class ConstrainedBPTT:
+    """
+    Model-based back-propagation through time (paper, Algorithm 3) inside a KL trust region.
+
+    The actor's objective from real start states ``s_0`` is
+    ``J = E[sum_{t<H} gamma^t r_t + gamma^H V(s_H)]`` over an ``H``-step rollout through the
+    differentiable model, with reparameterized actions (and reparameterized next states for
+    probabilistic members); the loss ``-J + lambda * E_s[KL(actor || reference)]`` is
+    differentiated through the model into the actor, the model's own weights frozen. The
+    terminal value ``V`` is fitted to the rollouts' ``H - t``-step returns.
+
+    :param name: Logger prefix.
+    :param actor: The policy being optimized (a tanh-squashed Gaussian).
+    :param reference: The frozen policy of the trust region.
+    :param value_net: State-value network with an ``optimizer`` attribute.
+    :param trust_region: The KL trust region and its dual variable.
+    :param gamma: Discount factor.
+    :param horizon: Rollout length H.
+    :param max_grad_norm: Gradient-norm clipping of the actor and value updates.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        actor: Actor,
+        reference: Actor,
+        value_net: ValueNetwork,
+        trust_region: TrustRegion,
+        gamma: float,
+        horizon: int,
+        max_grad_norm: float,
+    ) -> None:
+        self.name = name
+        self.actor = actor
+        self.reference = reference
+        self.value_net = value_net
+        self.trust_region = trust_region
+        self.gamma = gamma
+        self.horizon = horizon
+        self.max_grad_norm = max_grad_norm
+
+    @property
+    def optimizers(self) -> list[th.optim.Optimizer]:
+        """Optimizers whose learning rate follows the algorithm's schedule."""
+        return [self.actor.optimizer, self.value_net.optimizer]
+
+    def objective(self, stepper: ModelStepper, start_obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        """
+        The differentiable H-step return from every start state.
+
+        :return: ``J`` (mean over start states), the mean KL to the reference along the
+            rollout, and for the value fit the visited states ``[H, n, obs_dim]`` with their
+            detached ``H - t``-step returns ``[H, n]``.
+        """
+        obs = start_obs
+        alive = th.ones(obs.shape[0], device=obs.device)
+        states, rewards, alives, kls = [], [], [], []
+        for _ in range(self.horizon):
+            mean, log_std, _ = self.actor.get_action_dist_params(obs)
+            with th.no_grad():
+                ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
+            kls.append(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std))
+            actions = th.tanh(mean + log_std.exp() * th.randn_like(mean))  # reparameterized
+            transition = stepper(obs, actions)
+            states.append(obs.detach())
+            rewards.append(transition.rewards * alive)
+            alives.append(alive)
+            alive = alive * (transition.finite & ~transition.dones).float()
+            obs = transition.next_obs
+        terminal = self.value_net(obs).reshape(-1) * alive
+        discounts = self.gamma ** th.arange(self.horizon + 1, dtype=obs.dtype, device=obs.device)
+        reward_matrix = th.stack(rewards)  # [H, n]
+        ret = (discounts[:-1, None] * reward_matrix).sum(dim=0) + discounts[-1] * terminal
+        with th.no_grad():
+            # Value targets: the return from step t on, bootstrapped with V(s_H).
+            targets = th.empty_like(reward_matrix)
+            running = terminal.detach()
+            for t in reversed(range(self.horizon)):
+                running = reward_matrix[t].detach() + self.gamma * running
+                targets[t] = running
+        return ret.mean(), th.stack(kls).mean(), th.stack(states), targets
+
+    def update(
+        self, stepper: ModelStepper, sample_start: Callable[[], th.Tensor], gradient_steps: int, logger: Logger
+    ) -> tuple[bool, float]:
+        """
+        Take ``gradient_steps`` actor and value steps, each on fresh rollouts from ``sample_start()``.
+
+        :return: Whether the update diverged (then the networks, optimizers and dual are back
+            at their state from before this call) and the mean ensemble disagreement.
+        """
+        snapshot = Snapshot([self.actor, self.value_net, *self.optimizers, *self.trust_region.state_objects()])
+        model = stepper.dynamics
+        model.requires_grad_(False)  # gradients flow through the model, not into it
+        returns, actor_losses, value_losses, grad_norms = [], [], [], []
+        try:
+            for _ in range(gradient_steps):
+                self.value_net.requires_grad_(False)
+                ret, kl, states, targets = self.objective(stepper, sample_start())
+                self.value_net.requires_grad_(True)
+                loss = -ret + self.trust_region.penalty(kl)
+                if not all_finite(loss):
+                    snapshot.restore()
+                    return True, 0.0
+                self.actor.optimizer.zero_grad()
+                loss.backward()
+                grad_norms.append(nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm))
+                self.actor.optimizer.step()
+                self.trust_region.update_dual(kl.detach())
+
+                value_loss = F.mse_loss(self.value_net(states.reshape(-1, states.shape[-1])).reshape(-1), targets.reshape(-1))
+                if not all_finite(value_loss):
+                    snapshot.restore()
+                    return True, 0.0
+                self.value_net.optimizer.zero_grad()
+                value_loss.backward()
+                nn.utils.clip_grad_norm_(self.value_net.parameters(), self.max_grad_norm)
+                self.value_net.optimizer.step()
+                returns.append(ret.detach())
+                actor_losses.append(loss.detach())
+                value_losses.append(value_loss.detach())
+        finally:
+            model.requires_grad_(True)
+        if gradient_steps == 0:
+            return False, 0.0
+        with th.no_grad():
+            disagreement = float(stepper(states[-1], self.actor(states[-1])).disagreement)
+        logger.record(f"{self.name}/actor_loss", float(th.stack(actor_losses).mean()))
+        logger.record(f"{self.name}/model_return", float(th.stack(returns).mean()))
+        logger.record(f"{self.name}/value_loss", float(th.stack(value_losses).mean()))
+        logger.record(f"{self.name}/grad_norm", float(th.stack(grad_norms).mean()))
+        self.trust_region.log_stats(logger)
+        return False, disagreement

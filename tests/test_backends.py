@@ -1,0 +1,72 @@
+"""The BPTT and MPC back ends: their math on problems with known answers, and the planner's interface."""
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_dcpu import DCPU
+from sb3_dcpu.planning import cem
+from sb3_dcpu.rollouts import ModelStepper
+
+
+def test_cem_finds_the_optimum_of_a_quadratic() -> None:
+    th.manual_seed(0)
+    optimum = th.rand(3, 4, 2) * 1.6 - 0.8  # 3 problems, 4 x 2 coordinates each, inside [-1, 1]
+    curvature = th.rand(3, 1, 4, 2) + 0.5
+
+    def objective(candidates: th.Tensor) -> th.Tensor:  # [3, N, 4, 2] -> [3, N]
+        return -(curvature * (candidates - optimum.unsqueeze(1)) ** 2).sum(dim=(2, 3))
+
+    found = cem(objective, th.zeros(3, 4, 2), 0.5, iterations=30, population=200, elites=20)
+    assert (found - optimum).abs().max() < 0.02
+
+
+def test_cem_respects_the_bounds() -> None:
+    # The unconstrained optimum (2.0) lies outside [-1, 1]: CEM ends on the bound.
+    found = cem(lambda c: -((c - 2.0) ** 2).sum(dim=-1), th.zeros(1, 3), 0.5, iterations=20, population=100, elites=10)
+    assert th.allclose(found, th.ones(1, 3), atol=1e-2)
+
+
+@pytest.mark.parametrize("mode", ["mean", "ensemble"])
+def test_bptt_gradient_matches_finite_differences(tiny_kwargs, mode) -> None:
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="bptt", **tiny_kwargs)
+    model.learn(100)  # a fitted (tiny) model and value network
+    learner = model.local_learner
+    # (float32 throughout: SB3's actors cast their input to float32.)
+    model.dynamics.obs_low.fill_(-np.inf)  # no clipping kink near the rollout's states
+    model.dynamics.obs_high.fill_(np.inf)
+    stepper = ModelStepper(model.dynamics, mode=mode)
+    start = th.as_tensor(model.replay_buffer.observations[:16, 0])
+    param = learner.actor.mu.bias
+
+    def objective() -> th.Tensor:
+        th.manual_seed(1)  # the same action noise and member draws on every evaluation
+        return learner.objective(stepper, start)[0]
+
+    model.dynamics.requires_grad_(False)
+    (grad,) = th.autograd.grad(objective(), param)
+    eps = 1e-3
+    with th.no_grad():
+        param += eps
+        up = objective()
+        param -= 2 * eps
+        down = objective()
+        param += eps
+    finite_difference = (up - down) / (2 * eps)  # d/d(eps) of J(bias + eps * ones) = sum of the gradient
+    assert grad.abs().sum() > 1e-6  # the return depends on the actor through the model
+    th.testing.assert_close(grad.sum(), finite_difference, rtol=1e-2, atol=1e-4)
+
+
+def test_planner_errors_name_the_fix(tiny_kwargs) -> None:
+    sac = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
+    obs = np.zeros(3, dtype=np.float32)
+    with pytest.raises(ValueError, match="use_planner=True needs inner_optimizer='mpc'"):
+        sac.predict(obs, use_planner=True)
+    mpc = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", **tiny_kwargs)
+    with pytest.raises(ValueError, match="needs a fitted dynamics model: call learn"):
+        mpc.predict(obs, use_planner=True)
+    mpc.learn(100)
+    action, _ = mpc.predict(obs, use_planner=True)
+    assert action.shape == (1,) and mpc.action_space.contains(action)
+    # learn acted with the planner from the first model fit (step 75) on: 25 steps, then this call.
+    assert mpc.planner_steps == 26 and mpc.timings["planner"] > 0
