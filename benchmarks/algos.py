@@ -2,7 +2,9 @@
 
 A spec is a name with optional overrides: ``dcpu``, ``sac``, ``greedy:gradient_steps=50``,
 ``dcpu:eta2=None,steps=3000``. ``steps`` is the run's budget of real env steps (else the
-command's ``--steps``); every other key goes to the algorithm's constructor.
+command's ``--steps``); ``eval_planner=True`` evaluates an ``inner_optimizer="mpc"`` model
+with its planner (``predict(..., use_planner=True)``) instead of its distilled policy; every
+other key goes to the algorithm's constructor.
 
 - ``sac``: SB3's SAC with rl-zoo3's hyperparameters for the env (``hyperparams/sac.yml``),
   or, for an env the zoo does not list, SB3's defaults with ``learning_starts`` 10,000
@@ -51,6 +53,7 @@ class AlgoSpec:
     name: str
     overrides: dict[str, Any] = field(default_factory=dict)
     steps: int | None = None
+    eval_planner: bool = False
 
     @classmethod
     def parse(cls, spec: str) -> "AlgoSpec":
@@ -65,7 +68,8 @@ class AlgoSpec:
                 raise ValueError(f"Override {item!r} in spec {spec!r} is not key=value.")
             overrides[key.strip()] = _literal(value.strip())
         steps = overrides.pop("steps", None)
-        return cls(label=spec, name=name, overrides=overrides, steps=None if steps is None else int(steps))
+        eval_planner = bool(overrides.pop("eval_planner", False))
+        return cls(spec, name, overrides, None if steps is None else int(steps), eval_planner)
 
 
 def _literal(text: str) -> Any:
@@ -128,4 +132,8 @@ def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[Base
         variant = VARIANTS[spec.name]
         if variant:
             source += f" with {variant}"
+    if spec.name != "dcpu":
+        # The entry's trust regions are DCPU's; a variant gets the defaults ("auto": 0.1
+        # where its update is constrained, none where it is not).
+        kwargs = {key: value for key, value in kwargs.items() if key not in ("eta1", "eta2")}
     return DCPU, {**kwargs, **variant, **spec.overrides}, source

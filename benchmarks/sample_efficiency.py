@@ -52,9 +52,10 @@ def evaluate(policy: Any, env: gym.Env, episodes: int) -> list[float]:
 class EvalEvery(BaseCallback):
     """Evaluate every ``freq`` real steps; record steps, mean return and training seconds so far."""
 
-    def __init__(self, make_env: Any, freq: int, episodes: int) -> None:
+    def __init__(self, make_env: Any, freq: int, episodes: int, predict_kwargs: dict[str, Any] | None = None) -> None:
         super().__init__()
         self.env = make_env()
+        self.predict_kwargs = predict_kwargs or {}
         self.freq = freq
         self.episodes = episodes
         self.points: list[dict[str, float]] = []
@@ -72,7 +73,15 @@ class EvalEvery(BaseCallback):
 
     def _evaluate(self) -> None:
         started = time.perf_counter()
-        returns = evaluate(lambda obs: self.model.predict(obs, deterministic=True)[0], self.env, self.episodes)
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            return self.model.predict(obs, deterministic=True, **self.predict_kwargs)[0]
+
+        # Before the first model fit a planner has nothing to plan with: the policy acts.
+        fitted = getattr(getattr(self.model, "dynamics", None), "fitted", True)
+        returns = evaluate(
+            act if bool(fitted) else lambda obs: self.model.predict(obs, deterministic=True)[0], self.env, self.episodes
+        )
         point = {
             "steps": int(self.num_timesteps),
             "return": float(np.mean(returns)),
@@ -99,7 +108,9 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     algo_class, kwargs, source = hyperparameters(spec, job["env"], budget)
     make_env = make_env_factory(job["env"], job["max_episode_steps"])
     model: BaseAlgorithm = algo_class("MlpPolicy", make_env(), seed=job["seed"], **kwargs)
-    evaluator = EvalEvery(make_env, job["eval_freq"], job["eval_episodes"])
+    evaluator = EvalEvery(
+        make_env, job["eval_freq"], job["eval_episodes"], {"use_planner": True} if spec.eval_planner else None
+    )
     started = time.perf_counter()
     model.learn(budget, callback=evaluator)
     total = time.perf_counter() - started

@@ -22,6 +22,9 @@ def test_spec_parsing() -> None:
     assert kwargs["learning_rate"] == 1e-3 and "rl-zoo3" in source  # the zoo's Pendulum entry
     _, kwargs, source = hyperparameters(AlgoSpec.parse("sac"), "InvertedPendulum-v5", 20_000)
     assert kwargs == {"learning_starts": 1000} and "no rl-zoo3 entry" in source
+    for variant in ("greedy", "psrl", "ofu", "local-only", "conservative-only"):  # each builds a model
+        algo_class, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
+        algo_class("MlpPolicy", "Pendulum-v1", **kwargs, _init_setup_model=False)
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo"), "Pendulum-v1", 1000)
     assert (kwargs["exploration"], kwargs["gradient_steps"], kwargs["real_ratio"]) == ("greedy", 500, 0.05)
     with pytest.raises(ValueError, match="Unknown algorithm 'dcpo'"):
