@@ -14,6 +14,7 @@ threshold counts as infinitely slow, so a median over seeds that mostly failed r
 import argparse
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -109,7 +110,11 @@ def profile_table(result: dict[str, Any]) -> str:
 TABLES = {"sample_efficiency": sample_efficiency_table, "micro": micro_table, "profile": profile_table}
 
 
-def report(results_dir: Path) -> str:
+def report(results_dir: Path, relative_to: Path | None = None) -> str:
+    """
+    The tables of every result file in ``results_dir``, each with its command line, and
+    the learning-curve plots linked relative to ``relative_to`` (the README's folder).
+    """
     sections = []
     for path in sorted(results_dir.glob("*.json")):
         result = json.loads(path.read_text())
@@ -120,7 +125,12 @@ def report(results_dir: Path) -> str:
         machine = (result.get("invocations") or [result])[0]["machine"]
         how = "; ".join(f"`{command}`" for command in commands)
         where = f"{machine['cpu']} ({machine['logical_cpus']} CPUs)"
-        sections.append(f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {where}.</sub>")
+        section = f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {where}.</sub>"
+        plot = path.with_suffix(".png")
+        if result["kind"] == "sample_efficiency" and plot.exists():
+            link = os.path.relpath(plot, relative_to or Path.cwd())
+            section += f"\n\n![{result['env']}: return against env steps and seconds]({link})"
+        sections.append(section)
     return "\n\n".join(sections)
 
 
@@ -137,7 +147,7 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--results", type=Path, default=RESULTS)
     parser.add_argument("--readme", type=Path, default=None, help="rewrite this file's benchmarks block")
     args = parser.parse_args(argv)
-    body = report(args.results)
+    body = report(args.results, args.readme.parent if args.readme else None)
     if args.readme is not None:
         args.readme.write_text(replace_between_markers(args.readme.read_text(), body))
     else:

@@ -53,3 +53,11 @@ def test_dcpu_learns_pendulum_within_5000_steps(random_return):
 def test_other_exploration_modes_learn_pendulum(exploration, random_return):
     mean_return = _train_and_evaluate(2000, exploration=exploration)
     assert mean_return > random_return + 500, f"{exploration}: {mean_return:.0f} vs random {random_return:.0f}"
+
+
+@pytest.mark.slow
+def test_bptt_back_end_learns_pendulum(random_return):
+    # 20 gradient steps per procedure (the authors' figure): each one is a 5-step rollout
+    # through the model and back, so the default 100 would take five times longer.
+    mean_return = _train_and_evaluate(1500, inner_optimizer="bptt", gradient_steps=20)
+    assert mean_return > random_return + 500, f"bptt: {mean_return:.0f} vs random {random_return:.0f}"
