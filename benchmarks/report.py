@@ -65,7 +65,7 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
     threshold = result.get("threshold")
     horizon = f", horizon {result['max_episode_steps']}" if result.get("max_episode_steps") else ""
     lines = [
-        f"**{result['env']}**{horizon}: random policy {result['random_return']:.0f}; "
+        f"**{result['env']}**{horizon} (experiment `{result['experiment']}`): random policy {result['random_return']:.0f}; "
         f"evaluation every {result['protocol']['eval_freq']} steps, {result['protocol']['eval_episodes']} episodes.",
         "",
     ]
@@ -90,7 +90,9 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
 
 
 def micro_table(result: dict[str, Any]) -> str:
-    lines = ["| hot path | ms | baseline | baseline ms | ratio |", "| --- | --- | --- | --- | --- |"]
+    threads = result["machine"]["torch_threads"]
+    lines = [f"**Hot paths** ({threads} torch thread(s); ratio = ms / baseline ms, measured in the same run):", ""]
+    lines += ["| hot path | ms | baseline | baseline ms | ratio |", "| --- | --- | --- | --- | --- |"]
     for case in result["cases"]:
         lines.append(
             f"| {case['name']} | {case['ms']:.2f} | {case['baseline']} | {case['baseline_ms']:.2f} | {case['ratio']:.2f} |"
@@ -100,7 +102,14 @@ def micro_table(result: dict[str, Any]) -> str:
 
 def profile_table(result: dict[str, Any]) -> str:
     total = result["seconds_per_iteration"]
-    lines = ["| part of one iteration | seconds | share |", "| --- | --- | --- |"]
+    lines = [
+        f"**One DCPU iteration** (`{result.get('algo', 'dcpu')}` on {result['env']}, {result['iterations']} iterations of "
+        f"{result['steps_per_iteration']:.0f} real steps after learning starts; the model fits that fell in them are "
+        "spread over them):",
+        "",
+        "| part of one iteration | seconds | share |",
+        "| --- | --- | --- |",
+    ]
     for part, seconds in result["parts_per_iteration"].items():
         lines.append(f"| {part} | {seconds:.3f} | {seconds / total:.0%} |")
     lines.append(f"| **total** | {total:.3f} | 100% |")
