@@ -61,3 +61,36 @@ def test_bptt_back_end_learns_pendulum(random_return):
     # through the model and back, so the default 100 would take five times longer.
     mean_return = _train_and_evaluate(1500, inner_optimizer="bptt", gradient_steps=20)
     assert mean_return > random_return + 500, f"bptt: {mean_return:.0f} vs random {random_return:.0f}"
+
+
+class _Planner:
+    """``evaluate_policy``'s view of an mpc model that acts with its planner."""
+
+    def __init__(self, model: DCPU) -> None:
+        self.model = model
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return self.model.predict(obs, use_planner=True)
+
+
+@pytest.mark.slow
+def test_mpc_back_end_learns_pendulum(random_return):
+    # A small planner (32 candidates, 2 CEM rounds, horizon 10) keeps the test short: each
+    # planned step costs tens of milliseconds. After 500 steps (250 of them random) the
+    # planner already swings the pendulum up part of the way; the distilled policy lags.
+    model = DCPU(
+        "MlpPolicy",
+        "Pendulum-v1",
+        seed=0,
+        inner_optimizer="mpc",
+        mpc_population=32,
+        mpc_elites=4,
+        mpc_iterations=2,
+        mpc_horizon=10,
+        mpc_plan_states=16,
+    )
+    model.learn(500)
+    eval_env = Monitor(gym.make("Pendulum-v1"))
+    eval_env.reset(seed=EVAL_SEED)
+    mean_return, _ = evaluate_policy(_Planner(model), eval_env, n_eval_episodes=3)
+    assert mean_return > random_return + 300, f"mpc planner: {mean_return:.0f} vs random {random_return:.0f}"
