@@ -769,6 +769,7 @@ class DCPU(OffPolicyAlgorithm):
             return super().predict(observation, state, episode_start, deterministic)
         self.policy.set_training_mode(False)
         obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
+        assert isinstance(obs_tensor, th.Tensor)  # DCPU accepts only Box observations
         with self._timed("planner"):
             plan = self.planner.plan(self.policy.actor, obs_tensor.float(), "ensemble")
         self.planner_steps += plan.actions.shape[0]

@@ -9,13 +9,14 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.inner.base import ValueLearner
 from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.rollouts import ModelStepper
 from sb3_dcpu.trust_regions import TrustRegion
 
 
-class ConstrainedBPTT:
+class ConstrainedBPTT(ValueLearner):
     """
     Model-based back-propagation through time (paper, Algorithm 3) inside a KL trust region.
 
@@ -47,19 +48,10 @@ class ConstrainedBPTT:
         horizon: int,
         max_grad_norm: float,
     ) -> None:
-        self.name = name
-        self.actor = actor
-        self.reference = reference
-        self.value_net = value_net
-        self.trust_region = trust_region
+        super().__init__(name, actor, reference, value_net, trust_region)
         self.gamma = gamma
         self.horizon = horizon
         self.max_grad_norm = max_grad_norm
-
-    @property
-    def optimizers(self) -> list[th.optim.Optimizer]:
-        """Optimizers whose learning rate follows the algorithm's schedule."""
-        return [self.actor.optimizer, self.value_net.optimizer]
 
     def objective(self, stepper: ModelStepper, start_obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """

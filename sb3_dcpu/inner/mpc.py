@@ -2,18 +2,17 @@
 
 import torch as th
 from stable_baselines3.common.logger import Logger
-from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl, gaussian_log_prob
+from sb3_dcpu.inner.base import InnerOptimizer
 from sb3_dcpu.planning import Plan
 from sb3_dcpu.reliability import Snapshot, all_finite
-from sb3_dcpu.trust_regions import TrustRegion
 
 # Planned actions on the bounds would have an infinite pre-tanh value.
 _TANH_BOUND = 1.0 - 1e-4
 
 
-class ConstrainedDistillation:
+class ConstrainedDistillation(InnerOptimizer):
     """
     Behaviour cloning of the planner (paper, Algorithm 4; POPLIN-A): the actor maximizes the
     likelihood of the planned actions at the states the model visits along the plan, with
@@ -24,17 +23,6 @@ class ConstrainedDistillation:
     :param reference: The frozen policy of the trust region.
     :param trust_region: The KL trust region and its dual variable.
     """
-
-    def __init__(self, name: str, actor: Actor, reference: Actor, trust_region: TrustRegion) -> None:
-        self.name = name
-        self.actor = actor
-        self.reference = reference
-        self.trust_region = trust_region
-
-    @property
-    def optimizers(self) -> list[th.optim.Optimizer]:
-        """Optimizers whose learning rate follows the algorithm's schedule."""
-        return [self.actor.optimizer]
 
     def update(self, plan: Plan, gradient_steps: int, batch_size: int, logger: Logger) -> bool:
         """

@@ -12,12 +12,13 @@ from stable_baselines3.sac.policies import Actor
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.inner.base import InnerOptimizer
 from sb3_dcpu.policies import EnsembleCritic
 from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.trust_regions import TrustRegion
 
 
-class ConstrainedSAC:
+class ConstrainedSAC(InnerOptimizer):
     """
     SAC updates of ``actor`` with the trust-region term of ``trust_region``:
     ``actor_loss = SAC_actor_loss + lambda * E_s[KL(actor(·|s) || reference(·|s))]``.
@@ -53,12 +54,9 @@ class ConstrainedSAC:
         learning_rate: float,
         device: th.device,
     ) -> None:
-        self.name = name
-        self.actor = actor
-        self.reference = reference
+        super().__init__(name, actor, reference, trust_region)
         self.critic = critic
         self.critic_target = critic_target
-        self.trust_region = trust_region
         self.gamma = gamma
         self.tau = tau
         self.target_entropy = target_entropy
