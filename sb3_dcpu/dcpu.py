@@ -149,6 +149,13 @@ class DCPU(OffPolicyAlgorithm):
         model rollouts. ``"auto"``: 0.1 when the update runs.
     :param eta2_alpha: Coefficient alpha of the adaptive threshold.
     :param dual_learning_rate: Adam learning rate of the (log) dual variables.
+    :param kl_backtracks: After each constrained procedure, a backtracking line search (TRPO's)
+        halves the actor's step from its reference up to this many times until the KL on
+        ``rollout_batch_size`` real states is within the threshold (the step is dropped if it
+        never is), so that the bound holds for the policy handed on. The Lagrangian alone
+        bounds the KL only on average and reacts slowly: its dual variable decays while the KL
+        is below the threshold early in each procedure. ``0`` keeps the Lagrangian alone (the
+        authors' code).
     :param ensemble_size: Number of dynamics members E.
     :param num_elites: Members used in rollouts, the best on the holdout (``None``: all).
     :param model_hidden_sizes: Hidden widths of each member (paper: five layers of 200).
@@ -241,6 +248,7 @@ class DCPU(OffPolicyAlgorithm):
         eta2: TrustRegionSpec = "auto",
         eta2_alpha: float = 1.0,
         dual_learning_rate: float = 3e-3,
+        kl_backtracks: int = 10,
         ensemble_size: int = 5,
         num_elites: int | None = None,
         model_hidden_sizes: tuple[int, ...] | list[int] = (200, 200, 200, 200, 200),
@@ -318,6 +326,7 @@ class DCPU(OffPolicyAlgorithm):
         self.eta2 = eta2
         self.eta2_alpha = eta2_alpha
         self.dual_learning_rate = dual_learning_rate
+        self.kl_backtracks = kl_backtracks
         self.ensemble_size = ensemble_size
         self.num_elites = num_elites
         self.model_hidden_sizes = tuple(model_hidden_sizes)
@@ -408,7 +417,7 @@ class DCPU(OffPolicyAlgorithm):
         backend_ints = ("bptt_horizon", "mpc_horizon", "mpc_population", "mpc_iterations", "mpc_plan_states")
         for name in (*positive_ints, *backend_ints, "model_buffer_iterations", "max_divergences"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
-        for name in ("learning_starts", "buffer_size"):
+        for name in ("learning_starts", "buffer_size", "kl_backtracks"):
             check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 0, "an int >= 0")
         check("model_holdout_ratio", 0.0 <= self.model_holdout_ratio < 1.0, "a float in [0, 1)")
         for name in ("model_learning_rate", "dual_learning_rate"):
@@ -937,6 +946,12 @@ class DCPU(OffPolicyAlgorithm):
                 with self._timed(f"{learner.name}_updates"):
                     diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
         self._record_divergence(f"the {learner.name} policy update", diverged)
+        if self.kl_backtracks and not diverged:
+            kl, fraction = learner.enforce_trust_region(
+                self._sample_real(self.rollout_batch_size).observations, self.kl_backtracks
+            )
+            self.logger.record(f"{learner.name}/kl_final", kl)
+            self.logger.record(f"{learner.name}/step_fraction", fraction)
         if stepper.nonfinite:
             self.logger.record("model/nonfinite_predictions", stepper.nonfinite)
         return disagreement

@@ -1,5 +1,6 @@
 """The SB3 contract, as SB3's own tests check it for every algorithm."""
 
+import csv
 import os
 import zipfile
 
@@ -58,10 +59,17 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, s
         "conservative/lambda",
         "conservative/eta",
         "conservative/actor_loss",
+        "local/kl_final",
+        "local/step_fraction",
+        "conservative/kl_final",
         "time/fps",
         *specific_keys,
     ]:
         assert key in header, key
+    # The line search hands on policies inside both trust regions (eta1 = eta2 = 0.1).
+    rows = list(csv.DictReader((tmp_path / "progress.csv").open()))
+    finals = [float(row[key]) for row in rows for key in ("local/kl_final", "conservative/kl_final") if row[key]]
+    assert finals and max(finals) <= 0.1
 
 
 @pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)

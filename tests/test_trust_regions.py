@@ -143,3 +143,58 @@ def test_gae_of_a_known_trajectory():
     assert advantages[0, 0].item() == pytest.approx(1.9)
     assert advantages[1, 0].item() == pytest.approx(2.0)
     th.testing.assert_close(returns, advantages)
+
+
+def _perturbed_learner(tiny_kwargs, exploration="dcpu"):
+    """A learner whose actor was moved far from its reference, and states to measure the KL on."""
+    from sb3_dcpu import DCPU
+
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, exploration=exploration, **tiny_kwargs)
+    learner = model.conservative_learner
+    learner.actor.load_state_dict(learner.reference.state_dict())
+    generator = th.Generator().manual_seed(0)
+    with th.no_grad():
+        for param in learner.actor.parameters():
+            param.add_(0.5 * th.randn(param.shape, generator=generator))
+    obs = th.randn(256, 3, generator=generator)
+    return learner, obs
+
+
+@th.no_grad()
+def _kl(learner, obs):
+    mean, log_std, _ = learner.actor.get_action_dist_params(obs)
+    ref_mean, ref_log_std, _ = learner.reference.get_action_dist_params(obs)
+    return float(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean())
+
+
+def test_line_search_shrinks_the_step_into_the_trust_region(tiny_kwargs):
+    learner, obs = _perturbed_learner(tiny_kwargs)
+    start = [p.detach().clone() for p in learner.reference.parameters()]
+    moved = [p.detach().clone() for p in learner.actor.parameters()]
+    assert _kl(learner, obs) > 0.1
+    kl, fraction = learner.enforce_trust_region(obs, max_backtracks=20)
+    assert 0.0 < fraction < 1.0
+    assert kl == pytest.approx(_kl(learner, obs)) and kl <= 0.1
+    # The policy handed on lies on the segment from the reference to where the updates went.
+    for param, origin, end in zip(learner.actor.parameters(), start, moved):
+        th.testing.assert_close(param, origin + fraction * (end - origin))
+    # One halving fewer would have left the bound violated: the longest step that fits is kept.
+    with th.no_grad():
+        for param, origin, end in zip(learner.actor.parameters(), start, moved):
+            param.copy_(origin + 2 * fraction * (end - origin))
+    assert _kl(learner, obs) > 0.1
+
+
+def test_line_search_drops_a_step_it_cannot_fit(tiny_kwargs):
+    learner, obs = _perturbed_learner(tiny_kwargs)
+    kl, fraction = learner.enforce_trust_region(obs, max_backtracks=0)
+    assert fraction == 0.0 and kl == pytest.approx(0.0, abs=1e-6)
+    for param, ref in zip(learner.actor.parameters(), learner.reference.parameters()):
+        th.testing.assert_close(param, ref)
+
+
+def test_line_search_leaves_an_unconstrained_update_alone(tiny_kwargs):
+    learner, obs = _perturbed_learner(tiny_kwargs, exploration="greedy")  # eta2 is None
+    before = _kl(learner, obs)
+    kl, fraction = learner.enforce_trust_region(obs, max_backtracks=10)
+    assert fraction == 1.0 and kl == pytest.approx(before)

@@ -3,6 +3,7 @@
 import torch as th
 from stable_baselines3.sac.policies import Actor
 
+from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.trust_regions import TrustRegion
 
@@ -27,6 +28,42 @@ class InnerOptimizer:
     def optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [self.actor.optimizer]
+
+    @th.no_grad()
+    def enforce_trust_region(self, obs: th.Tensor, max_backtracks: int) -> tuple[float, float]:
+        """
+        Backtrack the actor from where its updates took it towards ``reference`` (its start)
+        until ``E_obs[KL(actor || reference)] <= eta``: the step is halved up to
+        ``max_backtracks`` times, and dropped if the bound still fails.
+
+        :param obs: States the KL is averaged over.
+        :param max_backtracks: Halvings of the step before it is dropped.
+        :return: The KL after the line search and the fraction of the step kept.
+        """
+        ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
+
+        def kl() -> float:
+            mean, log_std, _ = self.actor.get_action_dist_params(obs)
+            return float(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean())
+
+        eta = self.trust_region.current_eta()
+        value = kl()
+        if eta is None or value <= eta:
+            return value, 1.0
+        params = list(self.actor.parameters())
+        start = [p.detach().clone() for p in self.reference.parameters()]
+        step = [p - s for p, s in zip(params, start, strict=True)]
+        fraction = 1.0
+        for _ in range(max_backtracks):
+            fraction /= 2
+            for param, origin, delta in zip(params, start, step, strict=True):
+                param.copy_(origin + fraction * delta)
+            value = kl()
+            if value <= eta:
+                return value, fraction
+        for param, origin in zip(params, start, strict=True):
+            param.copy_(origin)
+        return kl(), 0.0
 
 
 class ValueLearner(InnerOptimizer):
