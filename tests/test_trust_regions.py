@@ -176,11 +176,11 @@ def test_line_search_shrinks_the_step_into_the_trust_region(tiny_kwargs):
     assert 0.0 < fraction < 1.0
     assert kl == pytest.approx(_kl(learner, obs)) and kl <= 0.1
     # The policy handed on lies on the segment from the reference to where the updates went.
-    for param, origin, end in zip(learner.actor.parameters(), start, moved):
+    for param, origin, end in zip(learner.actor.parameters(), start, moved, strict=True):
         th.testing.assert_close(param, origin + fraction * (end - origin))
     # One halving fewer would have left the bound violated: the longest step that fits is kept.
     with th.no_grad():
-        for param, origin, end in zip(learner.actor.parameters(), start, moved):
+        for param, origin, end in zip(learner.actor.parameters(), start, moved, strict=True):
             param.copy_(origin + 2 * fraction * (end - origin))
     assert _kl(learner, obs) > 0.1
 
@@ -189,7 +189,7 @@ def test_line_search_drops_a_step_it_cannot_fit(tiny_kwargs):
     learner, obs = _perturbed_learner(tiny_kwargs)
     kl, fraction = learner.enforce_trust_region(obs, max_backtracks=0)
     assert fraction == 0.0 and kl == pytest.approx(0.0, abs=1e-6)
-    for param, ref in zip(learner.actor.parameters(), learner.reference.parameters()):
+    for param, ref in zip(learner.actor.parameters(), learner.reference.parameters(), strict=True):
         th.testing.assert_close(param, ref)
 
 
