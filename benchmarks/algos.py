@@ -1,10 +1,11 @@
 """The algorithms a benchmark can run, by name, each with the hyperparameters it is compared at.
 
 A spec is a name with optional overrides: ``dcpu``, ``sac``, ``greedy:gradient_steps=50``,
-``dcpu:eta2=None,steps=3000``. ``steps`` is the run's budget of real env steps (else the
-command's ``--steps``); ``eval_planner=True`` evaluates an ``inner_optimizer="mpc"`` model
-with its planner (``predict(..., use_planner=True)``) instead of its distilled policy; every
-other key goes to the algorithm's constructor.
+``dcpu:eta2=None,steps=3000``, ``dcpu:policy_kwargs={'net_arch':[64,64]}`` (values are
+Python literals; commas inside brackets belong to the value). ``steps`` is the run's budget
+of real env steps (else the command's ``--steps``); ``eval_planner=True`` evaluates an
+``inner_optimizer="mpc"`` model with its planner (``predict(..., use_planner=True)``)
+instead of its distilled policy; every other key goes to the algorithm's constructor.
 
 - ``sac``: SB3's SAC with rl-zoo3's hyperparameters for the env (``hyperparams/sac.yml``),
   or, for an env the zoo does not list, SB3's defaults with ``learning_starts`` 10,000
@@ -62,7 +63,7 @@ class AlgoSpec:
             known = ", ".join((*VARIANTS, "sac", "mbpo"))
             raise ValueError(f"Unknown algorithm {name!r} in spec {spec!r}: use one of {known}.")
         overrides: dict[str, Any] = {}
-        for item in filter(None, rest.split(",")):
+        for item in filter(None, _top_level_items(rest)):
             key, sep, value = item.partition("=")
             if not sep:
                 raise ValueError(f"Override {item!r} in spec {spec!r} is not key=value.")
@@ -70,6 +71,17 @@ class AlgoSpec:
         steps = overrides.pop("steps", None)
         eval_planner = bool(overrides.pop("eval_planner", False))
         return cls(spec, name, overrides, None if steps is None else int(steps), eval_planner)
+
+
+def _top_level_items(text: str) -> list[str]:
+    """``text`` split at the commas outside brackets, so that values can be lists or dicts."""
+    items, depth, start = [], 0, 0
+    for i, char in enumerate(text):
+        depth += (char in "([{") - (char in ")]}")
+        if char == "," and depth == 0:
+            items.append(text[start:i])
+            start = i + 1
+    return [*items, text[start:]]
 
 
 def _literal(text: str) -> Any:

@@ -126,6 +126,7 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         "torch_threads": th.get_num_threads(),
         "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "train_seconds": total - evaluator.eval_seconds,
+        "commit": git_commit(),
         "points": evaluator.points,
     }
     timings = getattr(model, "timings", None)

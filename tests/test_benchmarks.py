@@ -16,6 +16,8 @@ TINY_DCPU = "learning_starts=50,gradient_steps=2,batch_size=16,ensemble_size=2,m
 def test_spec_parsing() -> None:
     spec = AlgoSpec.parse("greedy:gradient_steps=50,eta1=None,steps=3000")
     assert (spec.name, spec.overrides, spec.steps) == ("greedy", {"gradient_steps": 50, "eta1": None}, 3000)
+    spec = AlgoSpec.parse("dcpu:policy_kwargs={'net_arch':[64, 64]},gradient_steps=(1, 2),steps=10")
+    assert spec.overrides == {"policy_kwargs": {"net_arch": [64, 64]}, "gradient_steps": (1, 2)} and spec.steps == 10
     algo_class, kwargs, source = hyperparameters(AlgoSpec.parse("eta2-adaptive"), "Pendulum-v1", 1000)
     assert algo_class is DCPU and kwargs["eta2"] == "adaptive" and "dcpu.yml" in source
     _, kwargs, source = hyperparameters(AlgoSpec.parse("sac"), "Pendulum-v1", 1000)
