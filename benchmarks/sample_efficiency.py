@@ -30,7 +30,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import sb3_dcpu.envs  # noqa: F401 (registers the sb3_dcpu/ task ids)
 from benchmarks.algos import AlgoSpec, hyperparameters
-from benchmarks.common import RESULTS, pyplot, run_info, write_json
+from benchmarks.common import RESULTS, git_commit, pyplot, run_info, write_json
 
 EVAL_SEED = 10_000
 
