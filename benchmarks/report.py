@@ -130,9 +130,12 @@ def report(results_dir: Path, relative_to: Path | None = None) -> str:
         table = TABLES.get(result.get("kind", ""))
         if table is None:
             continue
-        commands = sorted({inv["command"] for inv in result.get("invocations", [result])})
-        machine = (result.get("invocations") or [result])[0]["machine"]
-        how = "; ".join(f"`{command}`" for command in commands)
+        invocations = result.get("invocations", [result])
+        used = {run.get("invocation") for run in result.get("runs", [])}
+        if used and None not in used:  # only the invocations whose runs are still in the file
+            invocations = [invocations[i] for i in sorted(used)]
+        machine = invocations[0]["machine"]
+        how = "; ".join(sorted({f"`{inv['command']}` {_at_commit(inv)}" for inv in invocations}))
         where = f"{machine['cpu']} ({machine['logical_cpus']} CPUs)"
         section = f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {where}.</sub>"
         plot = path.with_suffix(".png")
@@ -141,6 +144,11 @@ def report(results_dir: Path, relative_to: Path | None = None) -> str:
             section += f"\n\n![{result['env']}: return against env steps and seconds]({link})"
         sections.append(section)
     return "\n\n".join(sections)
+
+
+def _at_commit(invocation: dict[str, Any]) -> str:
+    commit = invocation.get("commit")
+    return f"(at commit {commit[:7]}{'+dirty' if commit.endswith('+dirty') else ''})" if commit else "(commit not recorded)"
 
 
 def replace_between_markers(text: str, body: str) -> str:

@@ -30,7 +30,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import sb3_dcpu.envs  # noqa: F401 (registers the sb3_dcpu/ task ids)
 from benchmarks.algos import AlgoSpec, hyperparameters
-from benchmarks.common import RESULTS, git_commit, pyplot, run_info, write_json
+from benchmarks.common import RESULTS, pyplot, run_info, write_json
 
 EVAL_SEED = 10_000
 
@@ -126,7 +126,6 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         "torch_threads": th.get_num_threads(),
         "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "train_seconds": total - evaluator.eval_seconds,
-        "commit": git_commit(),
         "points": evaluator.points,
     }
     timings = getattr(model, "timings", None)
@@ -198,6 +197,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--append", action="store_true", help="add the runs to an existing result file")
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
+    # Taken before the runs: the code they ran is the checkout's at this moment.
+    invocation = {**run_info("benchmarks.sample_efficiency", argv), "workers": args.workers, "threads": args.threads}
     for spec in args.algos:
         AlgoSpec.parse(spec)  # a typo fails here, before hours of runs
     experiment = args.experiment or args.env
@@ -251,7 +252,6 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         result["invocations"] = previous["invocations"]
         result["runs"] = [run for run in previous["runs"] if (run["label"], run["seed"]) not in new]
         result["threshold"] = args.threshold if args.threshold is not None else previous["threshold"]
-    invocation = {**run_info("benchmarks.sample_efficiency", argv), "workers": args.workers, "threads": args.threads}
     result["invocations"].append(invocation)
     for run in runs:
         run["invocation"] = len(result["invocations"]) - 1
