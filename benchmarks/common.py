@@ -56,11 +56,17 @@ def run_info(module: str, argv: list[str] | None = None) -> dict[str, Any]:
 
 
 def git_commit() -> str | None:
-    """The checkout's commit, with ``+dirty`` for uncommitted changes (``None`` outside a git checkout)."""
+    """
+    The checkout's commit, with ``+dirty`` when the code differs from it (``None`` outside a
+    git checkout); results and the README, which benchmarks write, do not count.
+    """
     root = Path(__file__).resolve().parent.parent
+    code = ["sb3_dcpu", "benchmarks/*.py", "zoo_hyperparams", "pyproject.toml", "setup.cfg"]
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-        status = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True, check=True)
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--", *code], cwd=root, capture_output=True, text=True, check=True
+        )
     except (OSError, subprocess.CalledProcessError):
         return None
     return commit.stdout.strip() + ("+dirty" if status.stdout.strip() else "")
