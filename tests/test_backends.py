@@ -45,7 +45,7 @@ def test_bptt_gradient_matches_finite_differences(tiny_kwargs, mode) -> None:
 
     model.dynamics.requires_grad_(False)
     (grad,) = th.autograd.grad(objective(), param)
-    eps = 1e-3
+    eps = 1e-2  # float32: at 1e-3 the rounding of the returns already shows at the 1% level
     with th.no_grad():
         param += eps
         up = objective()
