@@ -25,7 +25,7 @@ from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
-from sb3_dcpu.planning import ModelPredictiveControl
+from sb3_dcpu.planning import SEARCH_SPACES, ModelPredictiveControl
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
 from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
@@ -194,7 +194,11 @@ class DCPU(OffPolicyAlgorithm):
     :param mpc_elites: Sequences CEM refits its Gaussian to.
     :param mpc_iterations: CEM rounds per plan.
     :param mpc_init_std: Initial std of CEM's Gaussian around the policy's actions (action
-        scale [-1, 1]).
+        scale [-1, 1]), or with ``mpc_search_space="parameters"`` of the perturbation of the
+        actor's head bias (its weights get ``mpc_init_std / sqrt(latent_dim)``).
+    :param mpc_search_space: What CEM searches: ``"actions"`` (POPLIN-A: action sequences,
+        starting at the policy's) or ``"parameters"`` (POPLIN-P: perturbations of the actor's
+        last layer, each decoded into that perturbed policy's actions along its model rollout).
     :param mpc_plan_states: Real start states planned from per procedure and iteration, whose
         plans the policy is distilled from.
     :param mpc_act_with_planner: Whether the real env steps of ``learn`` come from the planner
@@ -278,6 +282,7 @@ class DCPU(OffPolicyAlgorithm):
         mpc_elites: int = 10,
         mpc_iterations: int = 3,
         mpc_init_std: float = 0.5,
+        mpc_search_space: str = "actions",
         mpc_plan_states: int = 32,
         mpc_act_with_planner: bool = True,
         max_divergences: int = 10,
@@ -356,6 +361,7 @@ class DCPU(OffPolicyAlgorithm):
         self.mpc_elites = mpc_elites
         self.mpc_iterations = mpc_iterations
         self.mpc_init_std = mpc_init_std
+        self.mpc_search_space = mpc_search_space
         self.mpc_plan_states = mpc_plan_states
         self.mpc_act_with_planner = mpc_act_with_planner
         self.max_divergences = max_divergences
@@ -392,6 +398,7 @@ class DCPU(OffPolicyAlgorithm):
         check("eta2_alpha", self.eta2_alpha > 0, "> 0")
         check("ofu_beta", self.ofu_beta > 0, "> 0")
         check("inner_optimizer", self.inner_optimizer in INNER_OPTIMIZERS, f"one of {INNER_OPTIMIZERS}")
+        check("mpc_search_space", self.mpc_search_space in SEARCH_SPACES, f"one of {SEARCH_SPACES}")
         check("ppo_clip_range", 0 < self.ppo_clip_range < 1, "a float in (0, 1)")
         check("ppo_gae_lambda", 0 <= self.ppo_gae_lambda <= 1, "a float in [0, 1]")
         for name in ("ppo_ent_coef", "ppo_vf_coef"):
@@ -639,6 +646,7 @@ class DCPU(OffPolicyAlgorithm):
             elites=self.mpc_elites,
             iterations=self.mpc_iterations,
             init_std=self.mpc_init_std,
+            search_space=self.mpc_search_space,
             gamma=self.gamma,
             reward_fn=self.reward_fn,
             termination_fn=self.termination_fn,  # type: ignore[arg-type]
@@ -864,7 +872,8 @@ class DCPU(OffPolicyAlgorithm):
         yield
         seconds = time.perf_counter() - start
         self.timings[part] = self.timings.get(part, 0.0) + seconds
-        self.logger.record(f"time/{part}_s", seconds)
+        if hasattr(self, "_logger"):  # a loaded model planning in predict() has none before learn()
+            self.logger.record(f"time/{part}_s", seconds)
 
     def _fit_dynamics(self) -> None:
         with self._timed("model_fit"):

@@ -1,10 +1,13 @@
 """Model-predictive control: the cross-entropy method over action sequences under the ensemble.
 
-The planner of the ``inner_optimizer="mpc"`` back end (paper, Algorithm 4; POPLIN-A, Wang &
-Ba 2019): the sampling distribution starts at the policy's own actions along a model
-rollout, and CEM refines it against the model's predicted return.
+The planner of the ``inner_optimizer="mpc"`` back end (paper, Algorithm 4; POPLIN, Wang &
+Ba 2019). CEM searches either the action sequences themselves, starting at the policy's own
+actions along a model rollout (POPLIN-A), or perturbations of the policy's parameters, each
+decoded into the perturbed policy's actions along its model rollout (POPLIN-P); both are
+valued by the model's predicted return.
 """
 
+import math
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -16,6 +19,7 @@ from sb3_dcpu.dynamics.termination import TerminationFn
 from sb3_dcpu.rollouts import RewardFn
 
 PLANNING_MODES = ("mean", "ensemble", "member")
+SEARCH_SPACES = ("actions", "parameters")
 
 
 def cem(
@@ -72,16 +76,26 @@ class ModelPredictiveControl:
     CEM over ``horizon``-step action sequences, valued by the discounted sum of rewards the
     model predicts (no terminal value, as in PETS and POPLIN).
 
+    With ``search_space="parameters"`` (POPLIN-P) CEM searches additive perturbations of the
+    policy's action head (the last linear layer, ``actor.mu``), one per plan and shared over
+    its horizon (POPLIN's "uni" variant). Perturbing the head only keeps the search space at
+    ``action_dim * (latent_dim + 1)`` numbers whatever the network's depth (all weights of a
+    256-unit actor on Pendulum are ~67,000 per candidate), and the head's output is linear in them.
+
     :param dynamics: The fitted ensemble.
     :param horizon: Planning horizon.
     :param population: Candidate sequences per CEM round.
     :param elites: Sequences the sampling Gaussian is refitted to.
     :param iterations: CEM rounds.
-    :param init_std: Initial std of the sampling Gaussian around the policy's actions.
+    :param init_std: Initial std of the sampling Gaussian: around the policy's actions
+        (``"actions"``), or of the head's bias perturbation (``"parameters"``; its weights'
+        perturbation is ``init_std / sqrt(latent_dim)``, so that the perturbation of the
+        pre-tanh action has a similar size whatever the width).
     :param gamma: Discount of the predicted rewards.
     :param reward_fn: Known reward ``(obs, env_action, next_obs) -> [n]``; else the learned one.
     :param termination_fn: Known termination; rewards after a termination do not count.
     :param unscale_action: Maps [-1, 1] actions to env actions for the two functions.
+    :param search_space: ``"actions"`` (POPLIN-A) or ``"parameters"`` (POPLIN-P).
     """
 
     def __init__(
@@ -96,7 +110,11 @@ class ModelPredictiveControl:
         reward_fn: RewardFn | None = None,
         termination_fn: TerminationFn | None = None,
         unscale_action: Callable[[th.Tensor], th.Tensor] | None = None,
+        search_space: str = "actions",
     ) -> None:
+        if search_space not in SEARCH_SPACES:
+            raise ValueError(f"search_space={search_space!r} is not a search space: use one of {SEARCH_SPACES}.")
+        self.search_space = search_space
         self.dynamics = dynamics
         self.horizon = horizon
         self.population = population
@@ -168,22 +186,70 @@ class ModelPredictiveControl:
             alive = alive * (~ended).float()
         return total.mean(dim=0).reshape(B, N)
 
+    @staticmethod
+    def _head_actions(actor: Actor, obs: th.Tensor, perturbation: th.Tensor | None) -> th.Tensor:
+        """
+        The actor's deterministic actions ``[n, action_dim]`` at ``obs``, with its head's
+        parameters perturbed by ``perturbation`` ``[n, action_dim, latent_dim + 1]`` (weights,
+        then the bias) where given.
+        """
+        latent = actor.latent_pi(actor.extract_features(obs, actor.features_extractor))
+        mean = actor.mu(latent)
+        if perturbation is not None:
+            mean = mean + th.einsum("nl,nal->na", latent, perturbation[..., :-1]) + perturbation[..., -1]
+        return th.tanh(mean)  # the squashed Gaussian's mode, as actor(obs, deterministic=True)
+
     @th.inference_mode()
-    def policy_sequence(self, actor: Actor, obs: th.Tensor, mode: str, member: int | None = None) -> th.Tensor:
-        """The policy's deterministic actions along its rollout in the model: CEM's start (POPLIN-A)."""
-        rollout_mode = "mean" if mode == "ensemble" else mode  # one particle is enough for a starting point
+    def policy_sequence(
+        self,
+        actor: Actor,
+        obs: th.Tensor,
+        mode: str,
+        member: int | None = None,
+        perturbation: th.Tensor | None = None,
+    ) -> th.Tensor:
+        """
+        The policy's deterministic actions ``[n, horizon, action_dim]`` along its rollout in the
+        model from ``obs`` ``[n, obs_dim]``: CEM's start (POPLIN-A), or with ``perturbation``
+        (see ``_head_actions``) a POPLIN-P candidate's action sequence.
+        """
+        rollout_mode = "mean" if mode == "ensemble" else mode  # one particle is enough to decode a sequence
         state, actions = obs.unsqueeze(0), []
         for _ in range(self.horizon):
-            actions.append(actor(state[0], deterministic=True))
+            actions.append(self._head_actions(actor, state[0], perturbation))
             state, _, _ = self._step(state, actions[-1], rollout_mode, member)
         return th.stack(actions, dim=1)
+
+    def _parameter_search(self, actor: Actor, obs: th.Tensor, mode: str, member: int | None) -> th.Tensor:
+        """POPLIN-P: CEM over the head's perturbations; returns the best mean's action sequences."""
+        batch, (action_dim, latent_dim) = len(obs), actor.mu.weight.shape
+        std = obs.new_full((action_dim, latent_dim + 1), self.init_std / math.sqrt(latent_dim))
+        std[:, -1] = self.init_std
+
+        def objective(candidates: th.Tensor) -> th.Tensor:  # [B, N, action_dim, latent_dim + 1] -> [B, N]
+            n = candidates.shape[1]
+            flat = candidates.reshape(batch * n, action_dim, latent_dim + 1)
+            sequences = self.policy_sequence(actor, obs.repeat_interleave(n, dim=0), mode, member, flat)
+            return self.returns(obs, sequences.reshape(batch, n, self.horizon, action_dim), mode, member)
+
+        best = cem(
+            objective,
+            obs.new_zeros(batch, action_dim, latent_dim + 1),
+            std,
+            self.iterations,
+            self.population,
+            self.elites,
+            low=-math.inf,
+            high=math.inf,
+        )
+        return self.policy_sequence(actor, obs, mode, member, best)
 
     @th.inference_mode()
     def plan(self, actor: Actor, obs: th.Tensor, mode: str, member: int | None = None) -> Plan:
         """
         Plan from every state of ``obs`` at once.
 
-        :param actor: The policy whose actions start the search.
+        :param actor: The policy whose actions (or parameters) start the search.
         :param obs: ``[B, obs_dim]`` start states.
         :param mode: ``"mean"`` (the mean model), ``"ensemble"`` (the expectation over the
             elite members, each propagating its own particle) or ``"member"``.
@@ -191,15 +257,17 @@ class ModelPredictiveControl:
         """
         if mode not in PLANNING_MODES:
             raise ValueError(f"mode={mode!r} is not a planning mode: use one of {PLANNING_MODES}.")
-        start = self.policy_sequence(actor, obs, mode, member)
-        actions = cem(
-            lambda candidates: self.returns(obs, candidates, mode, member),
-            start,
-            self.init_std,
-            self.iterations,
-            self.population,
-            self.elites,
-        )
+        if self.search_space == "parameters":
+            actions = self._parameter_search(actor, obs, mode, member)
+        else:
+            actions = cem(
+                lambda candidates: self.returns(obs, candidates, mode, member),
+                self.policy_sequence(actor, obs, mode, member),
+                self.init_std,
+                self.iterations,
+                self.population,
+                self.elites,
+            )
         particles = self._particles(obs, mode)
         alive = th.ones(particles.shape[:2], dtype=th.bool, device=obs.device)
         states, valid = [], []

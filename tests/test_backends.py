@@ -5,7 +5,7 @@ import pytest
 import torch as th
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.planning import cem
+from sb3_dcpu.planning import SEARCH_SPACES, ModelPredictiveControl, cem
 from sb3_dcpu.rollouts import ModelStepper
 
 
@@ -25,6 +25,48 @@ def test_cem_respects_the_bounds() -> None:
     # The unconstrained optimum (2.0) lies outside [-1, 1]: CEM ends on the bound.
     found = cem(lambda c: -((c - 2.0) ** 2).sum(dim=-1), th.zeros(1, 3), 0.5, iterations=20, population=100, elites=10)
     assert th.allclose(found, th.ones(1, 3), atol=1e-2)
+
+
+@pytest.mark.parametrize("search_space", SEARCH_SPACES)
+@pytest.mark.parametrize("mode", ["mean", "ensemble"])
+def test_planner_finds_the_best_action_of_a_known_reward(tiny_kwargs, search_space, mode) -> None:
+    # The reward -(a - target)^2 is known to the planner, so the best plan is the constant
+    # target whatever the model predicts; the policy's own actions start far from it.
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", **tiny_kwargs)
+    model.learn(100)
+    target = -0.6
+    planner = ModelPredictiveControl(
+        model.dynamics,
+        horizon=5,
+        population=64,
+        elites=8,
+        iterations=10,
+        init_std=0.5,
+        gamma=1.0,
+        reward_fn=lambda obs, action, next_obs: -((action / 2.0 - target) ** 2).sum(dim=-1),  # env actions in [-2, 2]
+        unscale_action=model._unscale_action,
+        search_space=search_space,
+    )
+    th.manual_seed(0)
+    obs = th.as_tensor(model.replay_buffer.observations[:8, 0])
+    own_error = (planner.policy_sequence(model.actor, obs, mode) - target).abs().mean()
+    plan = planner.plan(model.actor, obs, mode)
+    assert plan.actions.shape == (8, 5, 1)
+    assert own_error > 0.3
+    assert (plan.actions - target).abs().mean() < 0.05
+
+
+def test_parameter_space_planner_learns_saves_and_loads(tiny_kwargs, tmp_path) -> None:
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", mpc_search_space="parameters", **tiny_kwargs)
+    model.learn(150)
+    obs = np.zeros((2, 3), dtype=np.float32)
+    th.manual_seed(3)
+    action, _ = model.predict(obs, use_planner=True)
+    model.save(tmp_path / "poplin_p")
+    loaded = DCPU.load(tmp_path / "poplin_p")
+    assert loaded.planner.search_space == "parameters"
+    th.manual_seed(3)
+    np.testing.assert_allclose(loaded.predict(obs, use_planner=True)[0], action, atol=1e-5)
 
 
 @pytest.mark.parametrize("mode", ["mean", "ensemble"])

@@ -76,7 +76,8 @@ class _Planner:
 
 
 @pytest.mark.slow
-def test_mpc_back_end_learns_pendulum(random_return):
+@pytest.mark.parametrize("search_space", ["actions", "parameters"])
+def test_mpc_back_end_learns_pendulum(random_return, search_space):
     # A small planner (32 candidates, 2 CEM rounds, horizon 10) keeps the test short: each
     # planned step costs tens of milliseconds. After 500 steps (250 of them random) the
     # planner already swings the pendulum up part of the way; the distilled policy lags.
@@ -90,9 +91,10 @@ def test_mpc_back_end_learns_pendulum(random_return):
         mpc_iterations=2,
         mpc_horizon=10,
         mpc_plan_states=16,
+        mpc_search_space=search_space,
     )
     model.learn(500)
     eval_env = Monitor(gym.make("Pendulum-v1"))
     eval_env.reset(seed=EVAL_SEED)
     mean_return, _ = evaluate_policy(_Planner(model), eval_env, n_eval_episodes=3)
-    assert mean_return > random_return + 300, f"mpc planner: {mean_return:.0f} vs random {random_return:.0f}"
+    assert mean_return > random_return + 300, f"mpc ({search_space}): {mean_return:.0f} vs random {random_return:.0f}"
