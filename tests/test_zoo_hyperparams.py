@@ -24,6 +24,8 @@ def test_zoo_entry_builds_a_model(env_id):
     assert entry["n_timesteps"] > 0 and entry["policy"] == "MlpPolicy"
     assert not entry.get("normalize", False), "DCPU rejects VecNormalize"
     kwargs = {key: value for key, value in entry.items() if key not in ZOO_KEYS}
+    if isinstance(kwargs.get("policy_kwargs"), str):  # Python source, which rl_zoo3 evaluates
+        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], {"dict": dict})  # noqa: S307 (a package file)
     env = gym.make(env_id, **entry.get("env_kwargs", {}))
     model = DCPU(entry["policy"], env, **kwargs)
     for key, value in kwargs.items():

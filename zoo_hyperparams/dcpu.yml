@@ -8,11 +8,14 @@
 # (eta1 = eta2 = 0.1, an ensemble of 5 deterministic members of five 200-unit Swish layers,
 # Adam with lr 1e-3); normalize is false because DCPU normalizes its model's inputs itself.
 
-# Pendulum-v1: the package defaults, measured by tests/test_learning.py (seed 0: above -400
-# after 2,000 steps on a 2-core CPU).
+# Pendulum-v1: the package defaults but 64-unit actors and critics. Measured with
+# benchmarks/sample_efficiency.py (README, table `pendulum`, seeds 0-2, one core each):
+# 64 units reach -200 in the same median 1,000 env steps as SB3's 256 and run twice as many
+# env steps per second (8.6 vs 4.2), so they reach it sooner (115 s vs 200 s).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
+  policy_kwargs: "dict(net_arch=[64, 64])"
   learning_rate: 1.0e-3
   eta1: 0.1
   eta2: 0.1
