@@ -29,11 +29,9 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.zoo.registry import default_config_path
+from sb3_dcpu.zoo import algorithm_kwargs, default_config_path
 
 # Keys of a zoo YAML entry that describe the run, not the algorithm's constructor.
-_ZOO_ONLY_KEYS = ("n_timesteps", "policy", "normalize", "env_wrapper", "env_kwargs", "frame_stack", "callback")
-
 VARIANTS: dict[str, dict[str, Any]] = {
     "dcpu": {},
     "greedy": {"exploration": "greedy"},
@@ -96,12 +94,7 @@ def zoo_entry(path: Path, env_id: str) -> dict[str, Any] | None:
     entries = yaml.safe_load(path.read_text())
     if env_id not in entries:
         return None
-    entry = dict(entries[env_id])
-    for key in _ZOO_ONLY_KEYS:
-        entry.pop(key, None)
-    if isinstance(entry.get("policy_kwargs"), str):  # the zoo writes them as Python source
-        entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"dict": dict})  # noqa: S307 (a trusted package file)
-    return entry
+    return algorithm_kwargs(entries[env_id])
 
 
 def sac_hyperparameters(env_id: str, budget: int) -> tuple[dict[str, Any], str]:

@@ -577,15 +577,12 @@ class DCPU(OffPolicyAlgorithm):
         conservative_reference = policy.actor_q if self.exploration == "dcpu" else policy.actor_prev
         self.local_learner: Learner
         self.conservative_learner: Learner
+        # SAC and BPTT both maximize a soft return, with one entropy coefficient per procedure.
+        entropy_kwargs: dict[str, Any] = dict(
+            target_entropy=self.target_entropy, ent_coef=self.ent_coef, learning_rate=self.lr_schedule(1), device=self.device
+        )
         if self.inner_optimizer == "sac":
-            sac_kwargs: dict[str, Any] = dict(
-                gamma=self.gamma,
-                tau=self.tau,
-                target_entropy=self.target_entropy,
-                ent_coef=self.ent_coef,
-                learning_rate=self.lr_schedule(1),
-                device=self.device,
-            )
+            sac_kwargs: dict[str, Any] = dict(gamma=self.gamma, tau=self.tau, **entropy_kwargs)
             self.local_learner = ConstrainedSAC(
                 "local",
                 policy.actor_q,
@@ -606,7 +603,7 @@ class DCPU(OffPolicyAlgorithm):
             )
         elif self.inner_optimizer == "bptt":
             bptt_kwargs: dict[str, Any] = dict(
-                gamma=self.gamma, horizon=self.bptt_horizon, max_grad_norm=self.bptt_max_grad_norm
+                gamma=self.gamma, horizon=self.bptt_horizon, max_grad_norm=self.bptt_max_grad_norm, **entropy_kwargs
             )
             self.local_learner = ConstrainedBPTT(
                 "local", policy.actor_q, policy.actor_prev, policy.value_q, self.local_trust_region, **bptt_kwargs

@@ -26,7 +26,7 @@ def make_model(kwargs, env=ENV_ID, **extra):
 
 SAC_KEYS = ["local/critic_loss", "local/ent_coef", "conservative/critic_loss"]
 PPO_KEYS = ["local/value_loss", "local/clip_fraction", "conservative/value_loss", "conservative/clip_fraction"]
-BPTT_KEYS = ["local/model_return", "local/value_loss", "local/grad_norm", "conservative/model_return"]
+BPTT_KEYS = ["local/model_return", "local/value_loss", "local/grad_norm", "local/ent_coef", "conservative/model_return"]
 MPC_KEYS = ["local/bc_loss", "conservative/bc_loss", "mpc/planner_ms_per_step", "time/conservative_planning_s"]
 INNER_OPTIMIZERS = ["sac", "ppo", "bptt", "mpc"]
 
@@ -97,9 +97,11 @@ def test_save_load_round_trip(tiny_kwargs, tmp_path, inner_optimizer):
     th.testing.assert_close(loaded.dynamics.input_std, model.dynamics.input_std)
     assert bool(loaded.dynamics.fitted)
     assert loaded.local_trust_region.lambda_ == pytest.approx(model.local_trust_region.lambda_)
-    if inner_optimizer == "sac":
+    if inner_optimizer in ("sac", "bptt"):  # their learned entropy coefficients
+        assert model.conservative_learner.log_ent_coef.item() != 0.0  # it moved from its init, log(1)
         assert loaded.conservative_learner.log_ent_coef.item() == pytest.approx(model.conservative_learner.log_ent_coef.item())
-    elif inner_optimizer in ("ppo", "bptt"):  # their state-value networks and optimizers
+        assert "conservative_learner.ent_coef_optimizer" in params
+    if inner_optimizer in ("ppo", "bptt"):  # their state-value networks and optimizers
         assert "policy.value.optimizer" in params
     # Training continues.
     loaded.learn(50, reset_num_timesteps=False)

@@ -5,11 +5,9 @@ import pytest
 import yaml
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.zoo import default_config_path
+from sb3_dcpu.zoo import algorithm_kwargs, default_config_path
 
 HYPERPARAMS = yaml.safe_load(default_config_path().read_text())
-# Keys the zoo consumes itself instead of passing them to the algorithm.
-ZOO_KEYS = {"n_timesteps", "policy", "normalize", "env_wrapper", "env_kwargs", "frame_stack", "callback", "n_envs"}
 
 
 def test_the_paper_and_benchmark_tasks_have_entries():
@@ -23,9 +21,7 @@ def test_zoo_entry_builds_a_model(env_id):
     entry = HYPERPARAMS[env_id]
     assert entry["n_timesteps"] > 0 and entry["policy"] == "MlpPolicy"
     assert not entry.get("normalize", False), "DCPU rejects VecNormalize"
-    kwargs = {key: value for key, value in entry.items() if key not in ZOO_KEYS}
-    if isinstance(kwargs.get("policy_kwargs"), str):  # Python source, which rl_zoo3 evaluates
-        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], {"dict": dict})  # noqa: S307 (a package file)
+    kwargs = algorithm_kwargs(entry)
     env = gym.make(env_id, **entry.get("env_kwargs", {}))
     model = DCPU(entry["policy"], env, **kwargs)
     for key, value in kwargs.items():

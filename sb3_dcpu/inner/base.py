@@ -1,10 +1,9 @@
-"""What every inner optimizer holds: its name, the actor it improves and that actor's trust region."""
+"""What the inner optimizers share: the actor each improves, its trust region and, for SAC and BPTT, the entropy bonus."""
 
 import torch as th
 from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl
-from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -66,21 +65,70 @@ class InnerOptimizer:
         return kl(), 0.0
 
 
-class ValueLearner(InnerOptimizer):
+class EntropyRegularized(InnerOptimizer):
     """
-    An inner optimizer with a state-value network of its own (the PPO and BPTT back ends).
+    An inner optimizer whose objective has SAC's entropy bonus ``-alpha * log pi(a|s)``, with
+    ``alpha`` fixed or learned towards a target entropy (SB3's ``ent_coef="auto"``).
 
     :param name: Logger prefix.
     :param actor: The policy being optimized.
     :param reference: The frozen policy of the trust region.
-    :param value_net: State-value network with an ``optimizer`` attribute.
     :param trust_region: The KL trust region and its dual variable.
+    :param target_entropy: Target entropy of the entropy-coefficient update.
+    :param ent_coef: ``"auto"``/``"auto_<init>"`` to learn it, or a fixed float.
+    :param learning_rate: Learning rate of the entropy coefficient.
+    :param device: Torch device.
     """
 
-    def __init__(self, name: str, actor: Actor, reference: Actor, value_net: ValueNetwork, trust_region: TrustRegion) -> None:
+    def __init__(
+        self,
+        name: str,
+        actor: Actor,
+        reference: Actor,
+        trust_region: TrustRegion,
+        target_entropy: float,
+        ent_coef: str | float,
+        learning_rate: float,
+        device: th.device,
+    ) -> None:
         super().__init__(name, actor, reference, trust_region)
-        self.value_net = value_net
+        self.target_entropy = target_entropy
+        self.log_ent_coef: th.Tensor | None = None
+        self.ent_coef_optimizer: th.optim.Adam | None = None
+        if isinstance(ent_coef, str) and ent_coef.startswith("auto"):
+            init_value = float(ent_coef.split("_")[1]) if "_" in ent_coef else 1.0
+            self.log_ent_coef = th.log(th.full((1,), init_value, device=device)).requires_grad_(True)
+            self.ent_coef_optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate)
+            self.ent_coef_tensor = None
+        else:
+            self.ent_coef_tensor = th.tensor(float(ent_coef), device=device)
 
     @property
     def optimizers(self) -> list[th.optim.Optimizer]:
-        return [self.actor.optimizer, self.value_net.optimizer]
+        """Optimizers whose learning rate follows the algorithm's schedule."""
+        return super().optimizers + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
+
+    def entropy_state(self) -> list[th.Tensor]:
+        """The learned coefficient, if any (restored with the networks when an update diverges)."""
+        return [] if self.log_ent_coef is None else [self.log_ent_coef]
+
+    @property
+    def ent_coef(self) -> th.Tensor:
+        """The entropy coefficient's current value (a constant of the actor loss)."""
+        if self.log_ent_coef is None:
+            assert self.ent_coef_tensor is not None
+            return self.ent_coef_tensor
+        return th.exp(self.log_ent_coef.detach())
+
+    def update_ent_coef(self, log_prob: th.Tensor) -> None:
+        """
+        One step of the learned coefficient towards the target entropy (nothing if it is fixed).
+
+        :param log_prob: Log-probabilities of the actor's current actions (detached here).
+        """
+        if self.log_ent_coef is None or self.ent_coef_optimizer is None:
+            return
+        # d/d(log alpha) of SAC's loss -log_alpha * (log_prob + target), set by hand:
+        # cheaper than a backward pass through a one-parameter graph.
+        self.log_ent_coef.grad = -(log_prob.detach() + self.target_entropy).mean().reshape(1)
+        self.ent_coef_optimizer.step()

@@ -9,23 +9,26 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
-from sb3_dcpu.inner.base import ValueLearner
+from sb3_dcpu.inner.base import EntropyRegularized
 from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.rollouts import ModelStepper
 from sb3_dcpu.trust_regions import TrustRegion
 
 
-class ConstrainedBPTT(ValueLearner):
+class ConstrainedBPTT(EntropyRegularized):
     """
     Model-based back-propagation through time (paper, Algorithm 3) inside a KL trust region.
 
-    The actor's objective from real start states ``s_0`` is
-    ``J = E[sum_{t<H} gamma^t r_t + gamma^H V(s_H)]`` over an ``H``-step rollout through the
-    differentiable model, with reparameterized actions (and reparameterized next states for
-    probabilistic members); the loss ``-J + lambda * E_s[KL(actor || reference)]`` is
-    differentiated through the model into the actor, the model's own weights frozen. The
-    terminal value ``V`` is fitted to the rollouts' ``H - t``-step returns.
+    The actor's objective from real start states ``s_0`` is the soft return
+    ``J = E[sum_{t<H} gamma^t (r_t - alpha * log pi(a_t|s_t)) + gamma^H V(s_H)]`` over an
+    ``H``-step rollout through the differentiable model, with reparameterized actions (and
+    reparameterized next states for probabilistic members); the loss
+    ``-J + lambda * E_s[KL(actor || reference)]`` is differentiated through the model into the
+    actor, the model's own weights frozen. The terminal value ``V`` is fitted to the
+    rollouts' ``H - t``-step soft returns. The entropy bonus (SAC's, as in SVG and Dreamer)
+    keeps the policy's spread: without it the std shrinks until every move of the mean
+    costs the KL budget, and the trust region stalls the updates (measured on Pendulum-v1).
 
     :param name: Logger prefix.
     :param actor: The policy being optimized (a tanh-squashed Gaussian).
@@ -35,6 +38,11 @@ class ConstrainedBPTT(ValueLearner):
     :param gamma: Discount factor.
     :param horizon: Rollout length H.
     :param max_grad_norm: Gradient-norm clipping of the actor and value updates.
+    :param target_entropy: Target entropy of the entropy-coefficient update.
+    :param ent_coef: ``"auto"``/``"auto_<init>"`` to learn it, or a fixed float (``0`` for
+        the plain return of Algorithm 3).
+    :param learning_rate: Learning rate of the entropy coefficient.
+    :param device: Torch device.
     """
 
     def __init__(
@@ -47,33 +55,47 @@ class ConstrainedBPTT(ValueLearner):
         gamma: float,
         horizon: int,
         max_grad_norm: float,
+        target_entropy: float,
+        ent_coef: str | float,
+        learning_rate: float,
+        device: th.device,
     ) -> None:
-        super().__init__(name, actor, reference, value_net, trust_region)
+        super().__init__(name, actor, reference, trust_region, target_entropy, ent_coef, learning_rate, device)
+        self.value_net = value_net
         self.gamma = gamma
         self.horizon = horizon
         self.max_grad_norm = max_grad_norm
 
-    def objective(self, stepper: ModelStepper, start_obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+    @property
+    def optimizers(self) -> list[th.optim.Optimizer]:
+        """Optimizers whose learning rate follows the algorithm's schedule."""
+        return [*super().optimizers, self.value_net.optimizer]
+
+    def objective(
+        self, stepper: ModelStepper, start_obs: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """
-        The differentiable H-step return from every start state.
+        The differentiable H-step soft return from every start state.
 
         :return: ``J`` (mean over start states), the mean KL to the reference along the
-            rollout, and for the value fit the visited states ``[H, n, obs_dim]`` with their
-            detached ``H - t``-step returns ``[H, n]``.
+            rollout, for the value fit the visited states ``[H, n, obs_dim]`` with their
+            detached ``H - t``-step soft returns ``[H, n]``, and the actions' detached
+            log-probabilities ``[H, n]`` (for the entropy coefficient).
         """
+        ent_coef = self.ent_coef
         obs = start_obs
         alive = th.ones(obs.shape[0], device=obs.device)
-        states, rewards, alives, kls = [], [], [], []
+        states, rewards, log_probs, kls = [], [], [], []
         for _ in range(self.horizon):
             mean, log_std, _ = self.actor.get_action_dist_params(obs)
             with th.no_grad():
                 ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
             kls.append(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std))
-            actions = th.tanh(mean + log_std.exp() * th.randn_like(mean))  # reparameterized
+            actions, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)  # reparameterized
             transition = stepper(obs, actions)
             states.append(obs.detach())
-            rewards.append(transition.rewards * alive)
-            alives.append(alive)
+            rewards.append((transition.rewards - ent_coef * log_prob) * alive)
+            log_probs.append(log_prob.detach())
             alive = alive * (transition.finite & ~transition.dones).float()
             obs = transition.next_obs
         terminal = self.value_net(obs).reshape(-1) * alive
@@ -87,7 +109,7 @@ class ConstrainedBPTT(ValueLearner):
             for t in reversed(range(self.horizon)):
                 running = reward_matrix[t].detach() + self.gamma * running
                 targets[t] = running
-        return ret.mean(), th.stack(kls).mean(), th.stack(states), targets
+        return ret.mean(), th.stack(kls).mean(), th.stack(states), targets, th.stack(log_probs)
 
     def update(
         self, stepper: ModelStepper, sample_start: Callable[[], th.Tensor], gradient_steps: int, logger: Logger
@@ -98,14 +120,16 @@ class ConstrainedBPTT(ValueLearner):
         :return: Whether the update diverged (then the networks, optimizers and dual are back
             at their state from before this call) and the mean ensemble disagreement.
         """
-        snapshot = Snapshot([self.actor, self.value_net, *self.optimizers, *self.trust_region.state_objects()])
+        snapshot = Snapshot(
+            [self.actor, self.value_net, *self.optimizers, *self.entropy_state(), *self.trust_region.state_objects()]
+        )
         model = stepper.dynamics
         model.requires_grad_(False)  # gradients flow through the model, not into it
-        returns, actor_losses, value_losses, grad_norms = [], [], [], []
+        returns, actor_losses, value_losses, grad_norms, ent_coefs = [], [], [], [], []
         try:
             for _ in range(gradient_steps):
                 self.value_net.requires_grad_(False)
-                ret, kl, states, targets = self.objective(stepper, sample_start())
+                ret, kl, states, targets, log_probs = self.objective(stepper, sample_start())
                 self.value_net.requires_grad_(True)
                 loss = -ret + self.trust_region.penalty(kl)
                 if not all_finite(loss):
@@ -116,6 +140,8 @@ class ConstrainedBPTT(ValueLearner):
                 grad_norms.append(nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm))
                 self.actor.optimizer.step()
                 self.trust_region.update_dual(kl.detach())
+                ent_coefs.append(self.ent_coef)
+                self.update_ent_coef(log_probs)
 
                 value_loss = F.mse_loss(self.value_net(states.reshape(-1, states.shape[-1])).reshape(-1), targets.reshape(-1))
                 if not all_finite(value_loss):
@@ -138,5 +164,6 @@ class ConstrainedBPTT(ValueLearner):
         logger.record(f"{self.name}/model_return", float(th.stack(returns).mean()))
         logger.record(f"{self.name}/value_loss", float(th.stack(value_losses).mean()))
         logger.record(f"{self.name}/grad_norm", float(th.stack(grad_norms).mean()))
+        logger.record(f"{self.name}/ent_coef", float(th.stack(ent_coefs).mean()))
         self.trust_region.log_stats(logger)
         return False, disagreement

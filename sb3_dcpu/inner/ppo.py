@@ -7,14 +7,14 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl, gaussian_log_prob
-from sb3_dcpu.inner.base import ValueLearner
+from sb3_dcpu.inner.base import InnerOptimizer
 from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.rollouts import Trajectories
 from sb3_dcpu.trust_regions import TrustRegion
 
 
-class ConstrainedPPO(ValueLearner):
+class ConstrainedPPO(InnerOptimizer):
     """
     PPO updates of ``actor`` on imagined trajectories, with its own value function and the
     trust-region term: ``loss = clipped_surrogate + lambda * E_s[KL(actor || reference)]
@@ -47,13 +47,19 @@ class ConstrainedPPO(ValueLearner):
         vf_coef: float,
         max_grad_norm: float,
     ) -> None:
-        super().__init__(name, actor, reference, value_net, trust_region)
+        super().__init__(name, actor, reference, trust_region)
+        self.value_net = value_net
         self.gamma = gamma
         self.gae_lambda = gae_lambda
         self.clip_range = clip_range
         self.ent_coef = ent_coef
         self.vf_coef = vf_coef
         self.max_grad_norm = max_grad_norm
+
+    @property
+    def optimizers(self) -> list[th.optim.Optimizer]:
+        """Optimizers whose learning rate follows the algorithm's schedule."""
+        return [self.actor.optimizer, self.value_net.optimizer]
 
     @th.no_grad()
     def advantages(self, trajectories: Trajectories) -> tuple[th.Tensor, th.Tensor]:

@@ -12,13 +12,13 @@ from stable_baselines3.sac.policies import Actor
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
-from sb3_dcpu.inner.base import InnerOptimizer
+from sb3_dcpu.inner.base import EntropyRegularized
 from sb3_dcpu.policies import EnsembleCritic
 from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.trust_regions import TrustRegion
 
 
-class ConstrainedSAC(InnerOptimizer):
+class ConstrainedSAC(EntropyRegularized):
     """
     SAC updates of ``actor`` with the trust-region term of ``trust_region``:
     ``actor_loss = SAC_actor_loss + lambda * E_s[KL(actor(·|s) || reference(·|s))]``.
@@ -54,27 +54,16 @@ class ConstrainedSAC(InnerOptimizer):
         learning_rate: float,
         device: th.device,
     ) -> None:
-        super().__init__(name, actor, reference, trust_region)
+        super().__init__(name, actor, reference, trust_region, target_entropy, ent_coef, learning_rate, device)
         self.critic = critic
         self.critic_target = critic_target
         self.gamma = gamma
         self.tau = tau
-        self.target_entropy = target_entropy
-        self.log_ent_coef: th.Tensor | None = None
-        self.ent_coef_optimizer: th.optim.Adam | None = None
-        if isinstance(ent_coef, str) and ent_coef.startswith("auto"):
-            init_value = float(ent_coef.split("_")[1]) if "_" in ent_coef else 1.0
-            self.log_ent_coef = th.log(th.full((1,), init_value, device=device)).requires_grad_(True)
-            self.ent_coef_optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate)
-            self.ent_coef_tensor = None
-        else:
-            self.ent_coef_tensor = th.tensor(float(ent_coef), device=device)
 
     @property
     def optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows the algorithm's schedule."""
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
-        return optimizers + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
+        return [*super().optimizers, self.critic.optimizer]
 
     def update(self, sample: Callable[[], ReplayBufferSamples], gradient_steps: int, logger: Logger) -> bool:
         """
@@ -100,15 +89,8 @@ class ConstrainedSAC(InnerOptimizer):
                 diverged = True
                 break
 
-            if self.log_ent_coef is not None and self.ent_coef_optimizer is not None:
-                ent_coef = th.exp(self.log_ent_coef.detach())
-                # d/d(log alpha) of SAC's loss -log_alpha * (log_prob + target), set by hand:
-                # cheaper than a backward pass through a one-parameter graph.
-                self.log_ent_coef.grad = -(log_prob.detach() + self.target_entropy).mean().reshape(1)
-                self.ent_coef_optimizer.step()
-            else:
-                assert self.ent_coef_tensor is not None
-                ent_coef = self.ent_coef_tensor
+            ent_coef = self.ent_coef
+            self.update_ent_coef(log_prob)
             ent_coefs.append(ent_coef)
 
             with th.no_grad():
@@ -157,5 +139,11 @@ class ConstrainedSAC(InnerOptimizer):
 
     def _state_objects(self) -> list[Any]:
         """Everything an update changes (restored together when it diverges)."""
-        ent_coef = [] if self.log_ent_coef is None else [self.log_ent_coef]
-        return [self.actor, self.critic, self.critic_target, *self.optimizers, *ent_coef, *self.trust_region.state_objects()]
+        return [
+            self.actor,
+            self.critic,
+            self.critic_target,
+            *self.optimizers,
+            *self.entropy_state(),
+            *self.trust_region.state_objects(),
+        ]

@@ -9,6 +9,8 @@ from sb3_dcpu.dcpu import DCPU
 
 ALGO_NAME = "dcpu"
 _CONFIG_NAME = Path("zoo_hyperparams") / "dcpu.yml"
+# Keys of a zoo entry that rl_zoo3 consumes itself instead of passing them to the algorithm.
+ZOO_ONLY_KEYS = ("n_timesteps", "policy", "normalize", "env_wrapper", "env_kwargs", "frame_stack", "callback", "n_envs")
 
 
 class InferenceDCPU(DCPU):
@@ -30,6 +32,19 @@ def default_config_path() -> Path:
         if candidate.is_file():
             return candidate
     raise FileNotFoundError(f"No {_CONFIG_NAME} found (looked in {[str(c) for c in candidates]}): pass -conf PATH.")
+
+
+def algorithm_kwargs(entry: dict[str, Any]) -> dict[str, Any]:
+    """
+    The keyword arguments rl_zoo3 passes to the algorithm for one hyperparameter entry: the
+    entry without the zoo's own keys, with a ``policy_kwargs`` string evaluated as rl_zoo3 does.
+
+    :param entry: One environment's entry of a zoo YAML file.
+    """
+    kwargs = {key: value for key, value in entry.items() if key not in ZOO_ONLY_KEYS}
+    if isinstance(kwargs.get("policy_kwargs"), str):  # the zoo writes them as Python source
+        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], {"dict": dict})  # noqa: S307 (a trusted YAML file)
+    return kwargs
 
 
 def register_with_zoo(inference: bool = False) -> None:
