@@ -107,8 +107,9 @@ class DCPU(OffPolicyAlgorithm):
     :param action_noise: Optional action noise added during real data collection.
     :param replay_buffer_class: Real replay buffer class (``None``: SB3's ``ReplayBuffer``).
     :param replay_buffer_kwargs: Keyword arguments of the replay buffer.
-    :param ent_coef: Entropy coefficient of both SAC procedures (``"auto"`` to learn it,
-        ``"auto_0.1"`` to learn it from 0.1, or a float).
+    :param ent_coef: Entropy coefficient of both procedures' soft objectives, with the SAC
+        and the BPTT back ends (``"auto"`` to learn it, ``"auto_0.1"`` to learn it from 0.1, or
+        a float; ``0`` gives BPTT the plain return of Algorithm 3).
     :param target_entropy: Target entropy when learning it (``"auto"``: ``-dim(A)``).
     :param inner_optimizer: The model-free learner of each procedure: ``"sac"`` (off-policy,
         Dyna style, the default) or ``"ppo"`` (on-policy: ``rollout_length``-step imagined
