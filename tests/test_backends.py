@@ -99,6 +99,29 @@ def test_bptt_gradient_matches_finite_differences(tiny_kwargs, mode) -> None:
     th.testing.assert_close(grad.sum(), finite_difference, rtol=1e-2, atol=1e-4)
 
 
+def test_bptt_return_is_soft_with_the_entropy_coefficient(tiny_kwargs) -> None:
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="bptt", ent_coef=0.5, **tiny_kwargs)
+    model.learn(100)
+    learner = model.local_learner
+    assert learner.log_ent_coef is None and "local_learner.ent_coef_optimizer" not in model.get_parameters()
+    stepper = ModelStepper(model.dynamics, mode="mean")
+    start = th.as_tensor(model.replay_buffer.observations[:16, 0])
+
+    def objective() -> tuple[th.Tensor, ...]:
+        th.manual_seed(1)  # the same actions in both evaluations
+        with th.no_grad():
+            return learner.objective(stepper, start)
+
+    soft, _, _, _, log_probs = objective()
+    learner.ent_coef_tensor = th.tensor(0.0)
+    plain, *_ = objective()
+    # Pendulum never terminates: the bonus is -alpha * sum_t gamma^t log pi(a_t|s_t).
+    discounts = model.gamma ** th.arange(learner.horizon, dtype=th.float32)
+    bonus = -0.5 * (discounts[:, None] * log_probs).sum(dim=0).mean()
+    assert bonus.abs() > 1e-3
+    th.testing.assert_close(soft - plain, bonus, rtol=1e-4, atol=1e-5)
+
+
 def test_planner_errors_name_the_fix(tiny_kwargs) -> None:
     sac = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
     obs = np.zeros(3, dtype=np.float32)
