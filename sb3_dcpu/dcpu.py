@@ -25,7 +25,7 @@ from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
-from sb3_dcpu.planning import SEARCH_SPACES, ModelPredictiveControl
+from sb3_dcpu.planning import DEFAULT_INIT_STD, SEARCH_SPACES, ModelPredictiveControl
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
 from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
@@ -197,7 +197,9 @@ class DCPU(OffPolicyAlgorithm):
     :param mpc_iterations: CEM rounds per plan.
     :param mpc_init_std: Initial std of CEM's Gaussian around the policy's actions (action
         scale [-1, 1]), or with ``mpc_search_space="parameters"`` of the perturbation of the
-        actor's head bias (its weights get ``mpc_init_std / sqrt(latent_dim)``).
+        actor's head bias in pre-tanh units (its weights get ``mpc_init_std / sqrt(latent_dim)``).
+        ``None``: 0.5 for actions, 3.0 for parameters (a trained actor's saturated tanh hardly
+        moves under smaller perturbations; measured on Pendulum-v1, README "The back ends").
     :param mpc_search_space: What CEM searches: ``"actions"`` (POPLIN-A: action sequences,
         starting at the policy's) or ``"parameters"`` (POPLIN-P: perturbations of the actor's
         last layer, each decoded into that perturbed policy's actions along its model rollout).
@@ -283,7 +285,7 @@ class DCPU(OffPolicyAlgorithm):
         mpc_population: int = 100,
         mpc_elites: int = 10,
         mpc_iterations: int = 3,
-        mpc_init_std: float = 0.5,
+        mpc_init_std: float | None = None,
         mpc_search_space: str = "actions",
         mpc_plan_states: int = 32,
         mpc_act_with_planner: bool = True,
@@ -405,8 +407,9 @@ class DCPU(OffPolicyAlgorithm):
         check("ppo_gae_lambda", 0 <= self.ppo_gae_lambda <= 1, "a float in [0, 1]")
         for name in ("ppo_ent_coef", "ppo_vf_coef"):
             check(name, getattr(self, name) >= 0, ">= 0")
-        for name in ("ppo_max_grad_norm", "bptt_max_grad_norm", "mpc_init_std"):
+        for name in ("ppo_max_grad_norm", "bptt_max_grad_norm"):
             check(name, getattr(self, name) > 0, "> 0")
+        check("mpc_init_std", self.mpc_init_std is None or self.mpc_init_std > 0, "None or > 0")
         check(
             "mpc_elites",
             isinstance(self.mpc_elites, int) and 1 <= self.mpc_elites <= self.mpc_population,
@@ -644,7 +647,7 @@ class DCPU(OffPolicyAlgorithm):
             population=self.mpc_population,
             elites=self.mpc_elites,
             iterations=self.mpc_iterations,
-            init_std=self.mpc_init_std,
+            init_std=DEFAULT_INIT_STD[self.mpc_search_space] if self.mpc_init_std is None else self.mpc_init_std,
             search_space=self.mpc_search_space,
             gamma=self.gamma,
             reward_fn=self.reward_fn,

@@ -20,6 +20,10 @@ from sb3_dcpu.rollouts import RewardFn
 
 PLANNING_MODES = ("mean", "ensemble", "member")
 SEARCH_SPACES = ("actions", "parameters")
+# CEM's initial std per search space when none is given. Parameters: pre-tanh units, because a
+# trained actor's tanh saturates (swing-up on Pendulum-v1: pre-tanh means near 4 on 90% of the
+# states), where a perturbation of 0.5 moves its actions by 0.02 and one of 3 by about 0.3.
+DEFAULT_INIT_STD = {"actions": 0.5, "parameters": 3.0}
 
 
 def cem(

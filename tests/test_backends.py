@@ -65,6 +65,7 @@ def test_parameter_space_planner_learns_saves_and_loads(tiny_kwargs, tmp_path) -
     model.save(tmp_path / "poplin_p")
     loaded = DCPU.load(tmp_path / "poplin_p")
     assert loaded.planner.search_space == "parameters"
+    assert loaded.planner.init_std == model.planner.init_std == 3.0  # the search space's default
     th.manual_seed(3)
     np.testing.assert_allclose(loaded.predict(obs, use_planner=True)[0], action, atol=1e-5)
 

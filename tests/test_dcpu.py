@@ -358,6 +358,7 @@ def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rol
         (dict(exploration="ofu", inner_optimizer="mpc"), "inner_optimizer='mpc' does not"),
         (dict(inner_optimizer="mpc", mpc_elites=200), "mpc_elites=200 is invalid"),
         (dict(inner_optimizer="mpc", mpc_search_space="weights"), "mpc_search_space='weights' is invalid"),
+        (dict(inner_optimizer="mpc", mpc_init_std=0.0), "mpc_init_std=0.0 is invalid: it must be None or > 0"),
     ],
 )
 def test_combinations_that_make_no_sense_are_rejected(tiny_kwargs, kwargs, match):
