@@ -155,9 +155,12 @@ def random_return(env_id: str, max_episode_steps: int | None, episodes: int) -> 
 def plot(result: dict[str, Any], path: Path) -> Path:
     """Mean and min-max band over seeds, against real env steps and against training seconds."""
     plt = pyplot()
-    fig, (by_steps, by_time) = plt.subplots(1, 2, figsize=(11, 4))
     labels = list(dict.fromkeys(run["label"] for run in result["runs"]))
-    for label in labels:
+    # The legend goes below both plots, one line per curve: the specs are too long to sit beside them.
+    legend_height = 0.16 * (len(labels) + 1)
+    fig, (by_steps, by_time) = plt.subplots(1, 2, figsize=(11, 4 + legend_height))
+    colors = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
+    for index, label in enumerate(labels):
         runs = [run for run in result["runs"] if run["label"] == label]
         n = min(len(run["points"]) for run in runs)
         returns = np.array([[p["return"] for p in run["points"][:n]] for run in runs])
@@ -165,18 +168,19 @@ def plot(result: dict[str, Any], path: Path) -> Path:
         seconds = np.array([[p["train_seconds"] for p in run["points"][:n]] for run in runs]).mean(axis=0)
         name = f"{label} ({len(runs)} seeds)"
         for ax, x in ((by_steps, steps), (by_time, seconds)):
-            (line,) = ax.plot(x, returns.mean(axis=0), label=name)
-            ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), color=line.get_color(), alpha=0.2)
+            color = colors(index)
+            ax.plot(x, returns.mean(axis=0), label=name, color=color)
+            ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), color=color, alpha=0.2)
     for ax, xlabel in ((by_steps, "real env steps"), (by_time, "training wall-clock seconds (mean over seeds)")):
         if result.get("threshold") is not None:
             ax.axhline(result["threshold"], color="gray", linestyle="--", linewidth=1)
         ax.axhline(result["random_return"], color="black", linestyle=":", linewidth=1, label="random policy")
         ax.set_xlabel(xlabel)
         ax.set_ylabel(f"eval return ({result['protocol']['eval_episodes']} episodes)")
-    by_steps.legend(fontsize=8)
+    fig.legend(*by_steps.get_legend_handles_labels(), loc="lower left", fontsize=7, frameon=False)
     fig.suptitle(f"{result['env']}: mean and min-max over seeds")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.tight_layout(rect=(0, (legend_height + 0.1) / (4 + legend_height), 1, 1))
+    fig.savefig(path, dpi=90, bbox_inches="tight")  # the longest spec may reach past the figure
     plt.close(fig)
     return path
 
