@@ -116,7 +116,32 @@ def profile_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-TABLES = {"sample_efficiency": sample_efficiency_table, "micro": micro_table, "profile": profile_table}
+def saturation_table(result: dict[str, Any]) -> str:
+    stds = [str(std) for std in result["stds"]]
+    lines = [
+        f"**POPLIN-P's perturbations against a saturating actor** (`{result['algo']}` on {result['env']}, seed "
+        f"{result['seed']}; the latest {result['states']} real states, {result['draws']} perturbations per state and std):",
+        "",
+        "| steps | eval return | mean abs pre-tanh mean | share with abs > 2 | "
+        + " | ".join(f"action change, std {std}" for std in stds)
+        + " |",
+        "| --- | --- | --- | --- | " + " | ".join("---" for _ in stds) + " |",
+    ]
+    for point in result["points"]:
+        changes = " | ".join(f"{point['mean_abs_action_change'][std]:.3f}" for std in stds)
+        lines.append(
+            f"| {point['steps']} | {point['return']:.0f} | {point['mean_abs_pre_tanh']:.2f} | "
+            f"{point['saturated_share']:.2f} | {changes} |"
+        )
+    return "\n".join(lines)
+
+
+TABLES = {
+    "sample_efficiency": sample_efficiency_table,
+    "micro": micro_table,
+    "profile": profile_table,
+    "saturation": saturation_table,
+}
 
 
 def report(results_dir: Path, relative_to: Path | None = None) -> str:

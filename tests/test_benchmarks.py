@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import iteration_profile, micro, report, sample_efficiency
+from benchmarks import iteration_profile, micro, report, sample_efficiency, saturation
 from benchmarks.algos import AlgoSpec, hyperparameters
 from sb3_dcpu import DCPU
 
@@ -117,11 +117,24 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
     assert sum(parts.values()) == pytest.approx(profile["seconds_per_iteration"])
     assert profile["top_ops"]
 
+    saturation.main(
+        ["--algo", f"dcpu:inner_optimizer='mpc',mpc_search_space='parameters',mpc_population=8,mpc_elites=2,{TINY_DCPU}"]
+        + ["--steps", "100", "--every", "50", "--states", "20", "--draws", "4", "--stds", "0.5", "3.0"]
+        + ["--eval-episodes", "1", "--out", str(tmp_path / "saturation.json")]
+    )
+    points = json.loads((tmp_path / "saturation.json").read_text())["points"]
+    assert [point["steps"] for point in points] == [50, 100]
+    for point in points:
+        assert 0 <= point["saturated_share"] <= 1 and point["mean_abs_pre_tanh"] >= 0
+        change = point["mean_abs_action_change"]
+        assert set(change) == {"0.5", "3.0"} and 0 < change["0.5"] < 2 and 0 < change["3.0"] < 2
+
     readme = tmp_path / "README.md"
     readme.write_text(f"intro\n{report.BEGIN}\nold\n{report.END}\noutro\n")
     report.main(["--results", str(tmp_path), "--readme", str(readme)])
     text = readme.read_text()
     assert "old" not in text and "| model training step" in text and "| **total** |" in text
+    assert "action change, std 3.0" in text
     assert text.startswith("intro\n") and text.endswith("outro\n")
     readme.write_text("no markers")
     with pytest.raises(ValueError, match="no <!-- benchmarks:begin -->"):
