@@ -122,7 +122,7 @@ def saturation_table(result: dict[str, Any]) -> str:
         f"**POPLIN-P's perturbations against a saturating actor** (`{result['algo']}` on {result['env']}, seed "
         f"{result['seed']}; the latest {result['states']} real states, {result['draws']} perturbations per state and std):",
         "",
-        "| steps | eval return | mean abs pre-tanh mean | share with abs > 2 | "
+        "| steps | eval return (the policy, no planner) | mean abs pre-tanh mean | share with abs > 2 | "
         + " | ".join(f"action change, std {std}" for std in stds)
         + " |",
         "| --- | --- | --- | --- | " + " | ".join("---" for _ in stds) + " |",
