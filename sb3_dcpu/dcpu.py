@@ -156,8 +156,8 @@ class DCPU(OffPolicyAlgorithm):
         never is), so that the bound holds for the policy handed on. The Lagrangian alone
         bounds the KL only on average and reacts slowly: its dual variable decays while the KL
         is below the threshold early in each procedure. ``0`` keeps the Lagrangian alone (the
-        authors' code); use it with ``inner_optimizer="bptt"``, which was measured not to
-        learn Pendulum under the line search (README, "The back ends").
+        authors' code); it suits ``inner_optimizer="bptt"``, which was measured to learn
+        Pendulum slowly and unreliably under the line search (README, "The back ends").
     :param ensemble_size: Number of dynamics members E.
     :param num_elites: Members used in rollouts, the best on the holdout (``None``: all).
     :param model_hidden_sizes: Hidden widths of each member (paper: five layers of 200).
