@@ -142,3 +142,14 @@ def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[Base
         # where its update is constrained, none where it is not).
         kwargs = {key: value for key, value in kwargs.items() if key not in ("eta1", "eta2")}
     return DCPU, {**kwargs, **variant, **spec.overrides}, source
+
+
+def dcpu_model(spec: str, env_id: str, budget: int, seed: int) -> tuple[DCPU, str]:
+    """
+    A DCPU model built from a spec (for the benchmarks that read DCPU's own state) and where
+    its hyperparameters come from; a SAC spec is refused.
+    """
+    algo_class, kwargs, source = hyperparameters(AlgoSpec.parse(spec), env_id, budget)
+    if algo_class is not DCPU:
+        raise ValueError(f"--algo {spec!r} is not a DCPU configuration: this benchmark reads DCPU's own state.")
+    return DCPU("MlpPolicy", env_id, seed=seed, **kwargs), source

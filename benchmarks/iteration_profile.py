@@ -17,9 +17,8 @@ from typing import Any
 import torch as th
 from torch.profiler import ProfilerActivity, profile
 
-from benchmarks.algos import AlgoSpec, hyperparameters
+from benchmarks.algos import dcpu_model
 from benchmarks.common import RESULTS, run_info, write_json
-from sb3_dcpu import DCPU
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -34,10 +33,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     if args.threads:
         th.set_num_threads(args.threads)
-    algo_class, kwargs, source = hyperparameters(AlgoSpec.parse(args.algo), args.env, args.steps)
-    if algo_class is not DCPU:
-        raise ValueError(f"--algo {args.algo!r} is not a DCPU configuration: the profile reads DCPU's own timings.")
-    model = DCPU("MlpPolicy", args.env, seed=args.seed, **kwargs)
+    model, source = dcpu_model(args.algo, args.env, args.steps, args.seed)
     model.learn(model.learning_starts)  # random steps, no iteration yet
     model.timings.clear()
     updates_before = model._n_updates

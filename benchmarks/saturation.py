@@ -19,7 +19,7 @@ import torch as th
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
-from benchmarks.algos import AlgoSpec, hyperparameters
+from benchmarks.algos import dcpu_model
 from benchmarks.common import RESULTS, run_info, write_json
 from sb3_dcpu import DCPU
 
@@ -66,10 +66,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     if args.threads:
         th.set_num_threads(args.threads)
-    algo_class, kwargs, source = hyperparameters(AlgoSpec.parse(args.algo), args.env, args.steps)
-    if algo_class is not DCPU:
-        raise ValueError(f"--algo {args.algo!r} is not a DCPU configuration.")
-    model = DCPU("MlpPolicy", args.env, seed=args.seed, **kwargs)
+    model, source = dcpu_model(args.algo, args.env, args.steps, args.seed)
     th.manual_seed(args.seed)
     points = []
     for _ in range(max(args.steps // args.every, 1)):

@@ -122,6 +122,8 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
         + ["--steps", "100", "--every", "50", "--states", "20", "--draws", "4", "--stds", "0.5", "3.0"]
         + ["--eval-episodes", "1", "--out", str(tmp_path / "saturation.json")]
     )
+    with pytest.raises(ValueError, match="'sac' is not a DCPU configuration"):
+        saturation.main(["--algo", "sac", "--out", str(tmp_path / "refused.json")])
     points = json.loads((tmp_path / "saturation.json").read_text())["points"]
     assert [point["steps"] for point in points] == [50, 100]
     for point in points:
