@@ -22,6 +22,7 @@ from stable_baselines3.common.monitor import Monitor
 from benchmarks.algos import dcpu_model
 from benchmarks.common import RESULTS, run_info, write_json
 from sb3_dcpu import DCPU
+from sb3_dcpu.planning import ModelPredictiveControl
 
 POPLIN_P = (
     "dcpu:inner_optimizer='mpc',mpc_search_space='parameters',mpc_population=32,mpc_elites=4,"
@@ -34,15 +35,17 @@ EVAL_SEED = 1000
 def perturbation_effect(model: DCPU, obs: th.Tensor, stds: list[float], draws: int) -> dict[str, Any]:
     """The actor's pre-tanh means at ``obs`` and how far head perturbations of each std move its actions."""
     actor = model.actor
-    latent = actor.latent_pi(actor.extract_features(obs, actor.features_extractor))
-    mean = actor.mu(latent)  # [n, action_dim]
+    mean = actor.mu(actor.latent_pi(actor.extract_features(obs, actor.features_extractor)))  # [n, action_dim]
     action_dim, latent_dim = actor.mu.weight.shape
+    unperturbed = ModelPredictiveControl.head_actions(actor, obs, None)
+    repeated = obs.repeat_interleave(draws, dim=0)
     changes = {}
     for std in stds:
         weights = th.randn(len(obs), draws, action_dim, latent_dim) * (std / math.sqrt(latent_dim))
-        bias = th.randn(len(obs), draws, action_dim) * std
-        perturbed = mean[:, None] + th.einsum("nl,ndal->nda", latent, weights) + bias
-        changes[str(std)] = float((th.tanh(perturbed) - th.tanh(mean)[:, None]).abs().mean())
+        bias = th.randn(len(obs), draws, action_dim, 1) * std
+        perturbation = th.cat([weights, bias], dim=-1).reshape(len(obs) * draws, action_dim, latent_dim + 1)
+        actions = ModelPredictiveControl.head_actions(actor, repeated, perturbation).reshape(len(obs), draws, action_dim)
+        changes[str(std)] = float((actions - unperturbed[:, None]).abs().mean())
     return {
         "mean_abs_pre_tanh": float(mean.abs().mean()),
         "saturated_share": float((mean.abs() > 2).float().mean()),

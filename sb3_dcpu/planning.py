@@ -191,7 +191,7 @@ class ModelPredictiveControl:
         return total.mean(dim=0).reshape(B, N)
 
     @staticmethod
-    def _head_actions(actor: Actor, obs: th.Tensor, perturbation: th.Tensor | None) -> th.Tensor:
+    def head_actions(actor: Actor, obs: th.Tensor, perturbation: th.Tensor | None) -> th.Tensor:
         """
         The actor's deterministic actions ``[n, action_dim]`` at ``obs``, with its head's
         parameters perturbed by ``perturbation`` ``[n, action_dim, latent_dim + 1]`` (weights,
@@ -215,12 +215,12 @@ class ModelPredictiveControl:
         """
         The policy's deterministic actions ``[n, horizon, action_dim]`` along its rollout in the
         model from ``obs`` ``[n, obs_dim]``: CEM's start (POPLIN-A), or with ``perturbation``
-        (see ``_head_actions``) a POPLIN-P candidate's action sequence.
+        (see ``head_actions``) a POPLIN-P candidate's action sequence.
         """
         rollout_mode = "mean" if mode == "ensemble" else mode  # one particle is enough to decode a sequence
         state, actions = obs.unsqueeze(0), []
         for _ in range(self.horizon):
-            actions.append(self._head_actions(actor, state[0], perturbation))
+            actions.append(self.head_actions(actor, state[0], perturbation))
             state, _, _ = self._step(state, actions[-1], rollout_mode, member)
         return th.stack(actions, dim=1)
 
