@@ -156,8 +156,9 @@ class DCPU(OffPolicyAlgorithm):
         never is), so that the bound holds for the policy handed on. The Lagrangian alone
         bounds the KL only on average and reacts slowly: its dual variable decays while the KL
         is below the threshold early in each procedure. ``0`` keeps the Lagrangian alone (the
-        authors' code); it suits ``inner_optimizer="bptt"``, which was measured to learn
-        Pendulum slowly and unreliably under the line search (README, "The back ends").
+        authors' code). ``None``: 0 for ``inner_optimizer="bptt"`` (Algorithm 3's ``- lambda * KL``
+        alone; on Pendulum every seed of three learned without the line search, two with it:
+        README, "The back ends"), 10 for the other back ends.
     :param ensemble_size: Number of dynamics members E.
     :param num_elites: Members used in rollouts, the best on the holdout (``None``: all).
     :param model_hidden_sizes: Hidden widths of each member (paper: five layers of 200).
@@ -256,7 +257,7 @@ class DCPU(OffPolicyAlgorithm):
         eta2: TrustRegionSpec = "auto",
         eta2_alpha: float = 1.0,
         dual_learning_rate: float = 3e-3,
-        kl_backtracks: int = 10,
+        kl_backtracks: int | None = None,
         ensemble_size: int = 5,
         num_elites: int | None = None,
         model_hidden_sizes: tuple[int, ...] | list[int] = (200, 200, 200, 200, 200),
@@ -335,6 +336,8 @@ class DCPU(OffPolicyAlgorithm):
         self.eta2 = eta2
         self.eta2_alpha = eta2_alpha
         self.dual_learning_rate = dual_learning_rate
+        if kl_backtracks is None:
+            kl_backtracks = 0 if inner_optimizer == "bptt" else 10
         self.kl_backtracks = kl_backtracks
         self.ensemble_size = ensemble_size
         self.num_elites = num_elites

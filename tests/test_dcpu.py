@@ -37,7 +37,8 @@ INNER_OPTIMIZERS = ["sac", "ppo", "bptt", "mpc"]
 def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, specific_keys):
     from stable_baselines3.common.logger import configure
 
-    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
+    # The line search on every back end (bptt's default skips it).
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, kl_backtracks=10)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(420, log_interval=1)
     obs = model.get_env().reset()
@@ -70,6 +71,15 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, s
     rows = list(csv.DictReader((tmp_path / "progress.csv").open()))
     finals = [float(row[key]) for row in rows for key in ("local/kl_final", "conservative/kl_final") if row[key]]
     assert finals and max(finals) <= 0.1
+
+
+@pytest.mark.parametrize("inner_optimizer, default", [("sac", 10), ("ppo", 10), ("bptt", 0), ("mpc", 10)])
+def test_line_search_default_depends_on_the_back_end(tiny_kwargs, tmp_path, inner_optimizer, default):
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
+    assert model.kl_backtracks == default
+    model.save(tmp_path / "m")
+    assert DCPU.load(tmp_path / "m").kl_backtracks == default
+    assert make_model(tiny_kwargs, inner_optimizer=inner_optimizer, kl_backtracks=3).kl_backtracks == 3
 
 
 @pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)

@@ -58,11 +58,10 @@ def test_other_exploration_modes_learn_pendulum(exploration, random_return):
 @pytest.mark.slow
 def test_bptt_back_end_learns_pendulum(random_return):
     # 20 gradient steps per procedure (the authors' figure): each one is a 5-step rollout
-    # through the model and back, so the default 100 would take five times longer.
-    # The Lagrangian alone (kl_backtracks=0): under the line search the BPTT back end learns
-    # slowly and unreliably (seeds 0-2 in the README's table `pendulum`: -200 only at 2,000
-    # steps, one seed not at all).
-    mean_return = _train_and_evaluate(1500, inner_optimizer="bptt", gradient_steps=20, kl_backtracks=0)
+    # through the model and back, so the default 100 would take five times longer. The
+    # back end's defaults otherwise: the entropy bonus, and the Lagrangian alone without the
+    # line search (kl_backtracks=None -> 0 for bptt).
+    mean_return = _train_and_evaluate(1500, inner_optimizer="bptt", gradient_steps=20)
     assert mean_return > random_return + 500, f"bptt: {mean_return:.0f} vs random {random_return:.0f}"
 
 
