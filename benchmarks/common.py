@@ -1,5 +1,6 @@
 """What every benchmark records beside its figures: the command, the machine, the versions."""
 
+import argparse
 import datetime
 import json
 import os
@@ -15,6 +16,17 @@ import torch as th
 
 RESULTS = Path(__file__).parent / "results"
 _PACKAGES = ("sb3-dcpu", "stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", "numpy")
+
+
+def add_threads_argument(parser: argparse.ArgumentParser, per: str = "") -> None:
+    """The ``--threads`` option every benchmark takes (0: torch's default)."""
+    parser.add_argument("--threads", type=int, default=0, help=f"torch threads{per} (0: torch's default)")
+
+
+def set_threads(threads: int) -> None:
+    """Use ``threads`` torch threads; 0 keeps torch's default (the number of physical cores)."""
+    if threads:
+        th.set_num_threads(threads)
 
 
 def cpu_model() -> str:

@@ -14,11 +14,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-import torch as th
 from torch.profiler import ProfilerActivity, profile
 
 from benchmarks.algos import dcpu_model
-from benchmarks.common import RESULTS, run_info, write_json
+from benchmarks.common import RESULTS, add_threads_argument, run_info, set_threads, write_json
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -27,12 +26,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--algo", default="dcpu", help="a DCPU spec, e.g. dcpu:gradient_steps=50")
     parser.add_argument("--steps", type=int, default=1000, help="real env steps after learning starts")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    add_threads_argument(parser)
     parser.add_argument("--top-ops", type=int, default=12)
     parser.add_argument("--out", type=Path, default=None, help="default: benchmarks/results/profile_<env>.json")
     args = parser.parse_args(argv)
-    if args.threads:
-        th.set_num_threads(args.threads)
+    set_threads(args.threads)
     model, source = dcpu_model(args.algo, args.env, args.steps, args.seed)
     model.learn(model.learning_starts)  # random steps, no iteration yet
     model.timings.clear()

@@ -23,7 +23,7 @@ import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import Logger
 
-from benchmarks.common import RESULTS, run_info, write_json
+from benchmarks.common import RESULTS, add_threads_argument, run_info, set_threads, write_json
 from sb3_dcpu import DCPU
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 
@@ -152,11 +152,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--repeats", type=int, default=5, help="timings; the median is kept")
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--rollout-batch", type=int, default=1000)
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    add_threads_argument(parser)
     parser.add_argument("--out", type=Path, default=RESULTS / "micro.json")
     args = parser.parse_args(argv)
-    if args.threads:
-        th.set_num_threads(args.threads)
+    set_threads(args.threads)
     th.manual_seed(0)
     cases = []
     for env_id in args.envs:

@@ -30,7 +30,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import sb3_dcpu.envs  # noqa: F401 (registers the sb3_dcpu/ task ids)
 from benchmarks.algos import AlgoSpec, hyperparameters
-from benchmarks.common import RESULTS, pyplot, run_info, write_json
+from benchmarks.common import RESULTS, add_threads_argument, pyplot, run_info, set_threads, write_json
 
 EVAL_SEED = 10_000
 
@@ -101,8 +101,7 @@ def make_env_factory(env_id: str, max_episode_steps: int | None) -> Any:
 
 def run_one(job: dict[str, Any]) -> dict[str, Any]:
     """Train one (algorithm, seed) pair with periodic evaluations; return its record."""
-    if job["threads"]:
-        th.set_num_threads(job["threads"])
+    set_threads(job["threads"])
     spec = AlgoSpec.parse(job["spec"])
     budget = spec.steps or job["steps"]
     algo_class, kwargs, source = hyperparameters(spec, job["env"], budget)
@@ -197,7 +196,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--threshold", type=float, default=None, help="return the report counts steps and seconds to")
     parser.add_argument("--experiment", default=None, help="result file name (default: the env id)")
     parser.add_argument("--workers", type=int, default=1, help="runs at a time, each pinned to one core")
-    parser.add_argument("--threads", type=int, default=0, help="torch threads per run (0: torch's default)")
+    add_threads_argument(parser, per=" per run")
     parser.add_argument("--append", action="store_true", help="add the runs to an existing result file")
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     args = parser.parse_args(argv)

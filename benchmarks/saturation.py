@@ -20,7 +20,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 from benchmarks.algos import dcpu_model
-from benchmarks.common import RESULTS, run_info, write_json
+from benchmarks.common import RESULTS, add_threads_argument, run_info, set_threads, write_json
 from sb3_dcpu import DCPU
 from sb3_dcpu.planning import ModelPredictiveControl
 
@@ -64,11 +64,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--stds", type=float, nargs="+", default=[0.5, 1.5, 3.0])
     parser.add_argument("--draws", type=int, default=64, help="perturbations per state and std")
     parser.add_argument("--eval-episodes", type=int, default=3)
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    add_threads_argument(parser)
     parser.add_argument("--out", type=Path, default=RESULTS / "saturation.json")
     args = parser.parse_args(argv)
-    if args.threads:
-        th.set_num_threads(args.threads)
+    set_threads(args.threads)
     model, source = dcpu_model(args.algo, args.env, args.steps, args.seed)
     th.manual_seed(args.seed)
     points = []
