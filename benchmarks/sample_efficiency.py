@@ -50,11 +50,19 @@ def evaluate(policy: Any, env: gym.Env, episodes: int) -> list[float]:
 
 
 class EvalEvery(BaseCallback):
-    """Evaluate every ``freq`` real steps; record steps, mean return and training seconds so far."""
+    """
+    Evaluate every ``freq`` real steps; record steps, mean return and training seconds so far.
 
-    def __init__(self, make_env: Any, freq: int, episodes: int, predict_kwargs: dict[str, Any] | None = None) -> None:
+    Each point is also printed as it is measured (after ``tag``), so that a run of hours shows
+    its progress and one that is interrupted leaves its curve in the log.
+    """
+
+    def __init__(
+        self, make_env: Any, freq: int, episodes: int, predict_kwargs: dict[str, Any] | None = None, tag: str = ""
+    ) -> None:
         super().__init__()
         self.env = make_env()
+        self.tag = tag
         self.predict_kwargs = predict_kwargs or {}
         self.freq = freq
         self.episodes = episodes
@@ -90,6 +98,10 @@ class EvalEvery(BaseCallback):
         }
         self.eval_seconds += time.perf_counter() - started
         self.points.append(point)
+        print(
+            f"{self.tag}: return {point['return']:.1f} at {point['steps']} steps, {point['train_seconds']:.0f} s",
+            flush=True,
+        )
 
 
 def make_env_factory(env_id: str, max_episode_steps: int | None) -> Any:
@@ -108,7 +120,11 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     make_env = make_env_factory(job["env"], job["max_episode_steps"])
     model: BaseAlgorithm = algo_class("MlpPolicy", make_env(), seed=job["seed"], **kwargs)
     evaluator = EvalEvery(
-        make_env, job["eval_freq"], job["eval_episodes"], {"use_planner": True} if spec.eval_planner else None
+        make_env,
+        job["eval_freq"],
+        job["eval_episodes"],
+        {"use_planner": True} if spec.eval_planner else None,
+        tag=f"{spec.label} seed {job['seed']}",
     )
     started = time.perf_counter()
     model.learn(budget, callback=evaluator)

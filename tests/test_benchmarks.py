@@ -1,6 +1,8 @@
 """The benchmark code on tiny budgets: it runs, writes valid JSON, the report reads it, the plots are PNGs."""
 
+import itertools
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -36,7 +38,9 @@ def test_spec_parsing() -> None:
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_sample_efficiency_writes_results_the_report_reads(tmp_path: Path, workers: int) -> None:
+def test_sample_efficiency_writes_results_the_report_reads(
+    tmp_path: Path, workers: int, capfd: pytest.CaptureFixture[str]
+) -> None:
     def argv(*seeds: str) -> list[str]:
         return [
             "--env",
@@ -64,6 +68,11 @@ def test_sample_efficiency_writes_results_the_report_reads(tmp_path: Path, worke
         ]
 
     sample_efficiency.main(argv("0", "1"))
+    # Each evaluation is printed when it is measured, by the worker processes too.
+    printed = capfd.readouterr().out
+    for seed, steps in itertools.product((0, 1), (0, 50, 100)):
+        line = rf"^{re.escape('sac:learning_starts=50,batch_size=16')} seed {seed}: return \S+ at {steps} steps, "
+        assert re.search(line, printed, re.MULTILINE), printed
     result = json.loads((tmp_path / "tiny.json").read_text())
     assert result["kind"] == "sample_efficiency" and result["protocol"]["eval_seeds"] == [10_000]
     assert "--workers" in result["invocations"][0]["command"]
