@@ -8,14 +8,18 @@
 # (eta1 = eta2 = 0.1, an ensemble of 5 deterministic members of five 200-unit Swish layers,
 # Adam with lr 1e-3); normalize is false because DCPU normalizes its model's inputs itself.
 
-# Pendulum-v1: the package defaults but 64-unit actors and critics. Measured with
-# benchmarks/sample_efficiency.py (README, table `pendulum`, seeds 0-2, one core each):
+# Pendulum-v1: the package defaults but 64-unit actors and critics and a smaller dynamics
+# model. Measured with benchmarks/sample_efficiency.py (README, one core per run):
 # 64 units reach -200 in the same median 1,000 env steps as SB3's 256 and run twice as many
-# env steps per second (8.6 vs 4.2), so they reach it sooner (115 s vs 200 s).
+# env steps per second (8.6 vs 4.2; table `pendulum`, seeds 0-2), so they reach it sooner
+# (115 s vs 200 s); members of three 128-unit layers instead of five of 200 reach it in
+# 1,500 [1,000-never] steps instead of 2,000 [1,000-never] at 1.4x the env steps per second
+# (27.6 vs 19.4; table `pendulum_wallclock_xeon`, seeds 0-5, one seed short each time).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[64, 64])"
+  model_hidden_sizes: [128, 128, 128]
   learning_rate: 1.0e-3
   eta1: 0.1
   eta2: 0.1
