@@ -27,10 +27,18 @@ Pendulum-v1:
 
 # MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
-# for the rest. Not tuned by benchmark runs of ours yet.
+# for the rest. Only InvertedPendulum is tuned by benchmark runs of ours.
+
+# InvertedPendulum-v5: 64-unit actors and critics and members of three 128-unit layers.
+# Measured side by side with SAC (README, table `inverted_pendulum_wallclock`, seeds 0-5):
+# the same median 3,500 env steps to 1000 as with SB3's 256 units and five 200-unit layers,
+# reached in 97 s instead of 278 s (SAC: 159 s), 3x the env steps per second; but one seed
+# of six had not reached 1000 by 4,000 steps (with the larger networks every seed had).
 InvertedPendulum-v5:
   n_timesteps: 20000
   policy: 'MlpPolicy'
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  model_hidden_sizes: [128, 128, 128]
   normalize: false
   learning_starts: 1000
   learning_rate: 1.0e-3
