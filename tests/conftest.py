@@ -1,8 +1,10 @@
 """Shared fixtures: a tiny DCPU configuration that runs a full iteration in well under a second."""
 
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
+import torch as th
 
 TINY: dict[str, Any] = dict(
     learning_starts=50,
@@ -27,3 +29,11 @@ TINY: dict[str, Any] = dict(
 @pytest.fixture
 def tiny_kwargs() -> dict[str, Any]:
     return {**TINY, "policy_kwargs": dict(TINY["policy_kwargs"])}
+
+
+@pytest.fixture(autouse=True)
+def _keep_torch_threads() -> Iterator[None]:
+    """Restore torch's thread count after each test (the benchmarks' ``--threads`` sets it for the process)."""
+    threads = th.get_num_threads()
+    yield
+    th.set_num_threads(threads)

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
@@ -29,6 +30,13 @@ class _RandomPolicy:
         return np.stack([self.action_space.sample() for _ in range(len(obs))]), None
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread() -> None:
+    # A fixed-seed run's course depends on the thread count and, with several threads, on
+    # the machine's load: with one thread it depends on the CPU alone (conftest restores it).
+    th.set_num_threads(1)
+
+
 @pytest.fixture(scope="module")
 def random_return() -> float:
     return _evaluate(_RandomPolicy())
@@ -42,9 +50,10 @@ def _train_and_evaluate(steps: int, **kwargs) -> float:
 
 @pytest.mark.slow
 def test_dcpu_learns_pendulum_within_5000_steps(random_return):
-    # 2,000 steps: the issue allows 5,000; fewer keep the test to a few minutes on 2 cores.
-    mean_return = _train_and_evaluate(2000)
-    assert mean_return > -400, f"DCPU's return {mean_return:.0f} after 2000 steps is not above -400"
+    # 3,000 steps: the issue allows 5,000; fewer keep the test to a few minutes on 2 cores.
+    # (With one thread on the Xeon this seed is near -500 from 1,500 to 2,500 steps, -117 from 2,750.)
+    mean_return = _train_and_evaluate(3000)
+    assert mean_return > -400, f"DCPU's return {mean_return:.0f} after 3000 steps is not above -400"
     assert mean_return > random_return + 800, f"DCPU {mean_return:.0f} vs random {random_return:.0f}"
 
 
