@@ -32,8 +32,8 @@ class _RandomPolicy:
 
 @pytest.fixture(autouse=True)
 def _one_torch_thread() -> None:
-    # A fixed-seed run's course depends on the thread count and, with several threads, on
-    # the machine's load: with one thread it depends on the CPU alone (conftest restores it).
+    # A fixed-seed run's course depends on the thread count: one thread makes it depend on
+    # the CPU alone, whatever the machine's core count (conftest restores it afterwards).
     th.set_num_threads(1)
 
 

@@ -14,7 +14,8 @@
 # env steps per second (8.6 vs 4.2; table `pendulum`, seeds 0-2), so they reach it sooner
 # (115 s vs 200 s); members of three 128-unit layers instead of five of 200 reach it in
 # 1,500 [1,000-never] steps instead of 2,000 [1,000-never] at 1.4x the env steps per second
-# (27.6 vs 19.4; table `pendulum_wallclock_xeon`, seeds 0-5, one seed short each time).
+# (27.6 vs 19.4; table `pendulum_wallclock_xeon`, seeds 0-5: one seed of six short of -200
+# in 2,000 steps, two with five of 200).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
