@@ -20,6 +20,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayB
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
+from sb3_dcpu.dynamics.reward import RewardFn, reward_fn_for
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
 from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
@@ -31,7 +32,6 @@ from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
     ModelBuffer,
     ModelStepper,
-    RewardFn,
     RolloutLength,
     branched_rollouts,
     concat_samples,
@@ -66,6 +66,7 @@ def _check_model_zip(path: pathlib.Path) -> None:
 
 
 EXPLORATION_MODES = ("dcpu", "greedy", "psrl", "ofu")
+OFU_SIGMAS = ("epistemic", "total")
 INNER_OPTIMIZERS = ("sac", "ppo", "bptt", "mpc")
 
 
@@ -81,8 +82,8 @@ class DCPU(OffPolicyAlgorithm):
        ``gradient_steps`` SAC steps under the *mean model* with
        ``KL(q || pi_{t-1}) <= eta1`` as a Lagrangian,
     4. **conservative exploration update** (eq. 9): starts pi from q_t and takes
-       ``gradient_steps`` SAC steps on rollouts whose every transition comes from a random
-       elite member (the ensemble expectation), with ``KL(pi || q_t) <= eta2``,
+       ``gradient_steps`` SAC steps on rollouts each rolled out in one randomly drawn elite
+       member (the ensemble expectation ``E_f[V^f_pi]``, Algorithm 2), with ``KL(pi || q_t) <= eta2``,
     5. executes pi_t for the next iteration.
 
     Each SAC batch mixes ``real_ratio`` real transitions with model transitions from
@@ -128,14 +129,17 @@ class DCPU(OffPolicyAlgorithm):
     :param exploration: How the policy is updated on the model (the data collection and model
         learning are the same for all): ``"dcpu"`` (the dual conservative update, Algorithm 8),
         ``"greedy"`` (Algorithm 5: one unconstrained SAC update on rollouts whose transitions
-        come from random elite members, MBPO style), or ``"psrl"`` (Algorithm 7: one member
-        drawn per iteration, the policy optimized under that member alone, unconstrained), or
+        come from random elite members, MBPO style), or ``"psrl"`` (Algorithm 7, Thompson
+        sampling: one elite member drawn per real episode, the policy optimized on that member's
+        model data alone, unconstrained), or
         ``"ofu"`` (Algorithm 6, HUCRL's hallucinated optimism: the learner's actor gets
         ``obs_dim`` extra outputs ``u`` in [-1, 1] choosing the next state
         ``mu + ofu_beta * sigma * u`` inside the ensemble's confidence set; only the real
         action is executed, stored and returned by ``predict``; real transitions enter the
-        critic with ``u = 0``).
+        critic with ``u = 0``; the entropy bonus and target cover the real action only).
     :param ofu_beta: Width beta of the confidence set of ``exploration="ofu"``.
+    :param ofu_sigma: sigma of ``exploration="ofu"``: ``"epistemic"`` (HUCRL: the spread of the
+        elites' means) or ``"total"`` (moment matching, the members' aleatoric variance included).
     :param local_update: Ablation of ``"dcpu"``: ``False`` skips the locally greedy update
         (conservative update only, from pi_{t-1}).
     :param conservative_update: Ablation of ``"dcpu"``: ``False`` skips the conservative
@@ -146,19 +150,17 @@ class DCPU(OffPolicyAlgorithm):
         ``"auto"``: 0.1 (the paper's value) when the update runs.
     :param eta2: Trust region of the conservative exploration update,
         ``KL(pi || q_t) <= eta2``; same forms as ``eta1``. ``"adaptive"`` is Corollary 1's
-        ``eta2 = eta2_alpha * omega`` with omega the ensemble disagreement along the policy's
-        model rollouts. ``"auto"``: 0.1 when the update runs.
+        total-variation bound ``eta2_alpha * omega`` (omega: the width of the confidence set,
+        eq. 5, along the procedure's rollouts) as a KL threshold by Pinsker's inequality,
+        ``2 * (eta2_alpha * omega)**2``. ``"auto"``: 0.1 when the update runs.
     :param eta2_alpha: Coefficient alpha of the adaptive threshold.
     :param dual_learning_rate: Adam learning rate of the (log) dual variables.
-    :param kl_backtracks: After each constrained procedure, a backtracking line search (TRPO's)
-        halves the actor's step from its reference up to this many times until the KL on
-        ``rollout_batch_size`` real states is within the threshold (the step is dropped if it
-        never is), so that the bound holds for the policy handed on. The Lagrangian alone
-        bounds the KL only on average and reacts slowly: its dual variable decays while the KL
-        is below the threshold early in each procedure. ``0`` keeps the Lagrangian alone (the
-        authors' code). ``None``: 0 for ``inner_optimizer="bptt"`` (Algorithm 3's ``- lambda * KL``
-        alone; on Pendulum every seed of three learned without the line search, two with it:
-        README, "The back ends"), 10 for the other back ends.
+    :param kl_backtracks: Steps of the line search that hands each constrained procedure's
+        policy on: along the line from its reference to where the updates took it, a bisection
+        finds the largest step whose KL on the procedure's own model states is at most eta (so
+        the bound holds and binds), and a step that lowers the SAC surrogate is halved until it
+        improves (TRPO's acceptance rule). ``0``: the Lagrangian alone (the authors' code), which
+        bounds the KL only on average. ``None``: 10.
     :param ensemble_size: Number of dynamics members E.
     :param num_elites: Members used in rollouts, the best on the holdout (``None``: all).
     :param model_hidden_sizes: Hidden widths of each member (paper: five layers of 200).
@@ -213,7 +215,10 @@ class DCPU(OffPolicyAlgorithm):
         part's last good weights and training goes on (logged as ``train/divergences``); this
         many in a row raise a ``RuntimeError``.
     :param reward_fn: Known reward ``(obs, action, next_obs) -> reward`` on batched torch
-        tensors (env actions); when given the ensemble learns only the dynamics.
+        tensors (env actions); when given the ensemble learns only the dynamics. ``"auto"``: the
+        exact reward of a gymnasium task where there is one (:mod:`sb3_dcpu.dynamics.reward`:
+        Pendulum, InvertedPendulum, Pusher, Reacher, MountainCarContinuous and the
+        ``sb3_dcpu`` tasks built on them), else learned.
     :param termination_fn: Known termination ``(obs, action, next_obs) -> bool`` on batched
         tensors; ``"auto"`` picks the one of a standard MuJoCo task from the env id
         (Hopper, Walker2d, Ant, Humanoid, InvertedPendulum, InvertedDoublePendulum),
@@ -251,6 +256,7 @@ class DCPU(OffPolicyAlgorithm):
         inner_optimizer: str = "sac",
         exploration: str = "dcpu",
         ofu_beta: float = 1.0,
+        ofu_sigma: str = "epistemic",
         local_update: bool = True,
         conservative_update: bool = True,
         eta1: TrustRegionSpec = "auto",
@@ -291,7 +297,7 @@ class DCPU(OffPolicyAlgorithm):
         mpc_plan_states: int = 32,
         mpc_act_with_planner: bool = True,
         max_divergences: int = 10,
-        reward_fn: RewardFn | None = None,
+        reward_fn: RewardFn | str | None = None,
         termination_fn: TerminationFn | str | None = "auto",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -330,15 +336,14 @@ class DCPU(OffPolicyAlgorithm):
         self.inner_optimizer = inner_optimizer
         self.exploration = exploration
         self.ofu_beta = ofu_beta
+        self.ofu_sigma = ofu_sigma
         self.local_update = local_update
         self.conservative_update = conservative_update
         self.eta1 = eta1
         self.eta2 = eta2
         self.eta2_alpha = eta2_alpha
         self.dual_learning_rate = dual_learning_rate
-        if kl_backtracks is None:
-            kl_backtracks = 0 if inner_optimizer == "bptt" else 10
-        self.kl_backtracks = kl_backtracks
+        self.kl_backtracks = 10 if kl_backtracks is None else kl_backtracks
         self.ensemble_size = ensemble_size
         self.num_elites = num_elites
         self.model_hidden_sizes = tuple(model_hidden_sizes)
@@ -382,9 +387,13 @@ class DCPU(OffPolicyAlgorithm):
         # Seconds spent in each part of the iterations so far (model_fit, <procedure>_rollouts, <procedure>_updates, ...).
         self.timings: dict[str, float] = {}
         self.planner_steps = 0  # env steps acted by the mpc planner
+        # PSRL's member for the current real episode (None: draw one at the next iteration).
+        self.psrl_member: int | None = None
         self._validate_hyperparameters()
         if self.env is not None and termination_fn == "auto":
             self.termination_fn = termination_fn_for(self._env_name())
+        if self.env is not None and reward_fn == "auto":
+            self.reward_fn = reward_fn_for(self._env_name())
         if _init_setup_model:
             self._setup_model()
 
@@ -463,8 +472,11 @@ class DCPU(OffPolicyAlgorithm):
             self.rollout_length = tuple(length)  # type: ignore[assignment]
         if self.termination_fn not in ("auto", None) and not callable(self.termination_fn):
             raise ValueError(f"termination_fn={self.termination_fn!r} must be 'auto', None or a callable.")
-        if self.reward_fn is not None and not callable(self.reward_fn):
-            raise ValueError(f"reward_fn={self.reward_fn!r} must be None or a callable (obs, action, next_obs) -> reward.")
+        if self.reward_fn not in ("auto", None) and not callable(self.reward_fn):
+            raise ValueError(
+                f"reward_fn={self.reward_fn!r} must be 'auto', None or a callable (obs, action, next_obs) -> reward."
+            )
+        check("ofu_sigma", self.ofu_sigma in OFU_SIGMAS, f"one of {OFU_SIGMAS}")
         self._resolve_update_structure()
         # Builds (and so validates) the trust regions once; _setup_model builds the ones used.
         make_trust_region(self.eta1, "eta1", self.eta2_alpha)
@@ -554,11 +566,15 @@ class DCPU(OffPolicyAlgorithm):
         super()._setup_model()
         self._create_aliases()
         action_dim = int(self.action_space.shape[0])  # type: ignore[index]
-        # The learners act in (a, u) for OFU: their buffers and entropy target include u.
+        # The learners act in (a, u) for OFU: their buffers include u; the entropy (bonus and
+        # target) covers the real action alone, so that it does not dilute the optimism in u.
         learner_action_dim = action_dim + self.policy.hallucination_dim
         if self.target_entropy == "auto":
-            self.target_entropy = -float(learner_action_dim)
+            self.target_entropy = -float(action_dim)
         self.target_entropy = float(self.target_entropy)
+        for name, resolve in (("reward_fn", reward_fn_for), ("termination_fn", termination_fn_for)):
+            if getattr(self, name) == "auto":  # built without an env to read the task from
+                setattr(self, name, None if self.env is None else resolve(self._env_name()))
 
         self.dynamics = DynamicsEnsemble(
             obs_dim,
@@ -589,7 +605,7 @@ class DCPU(OffPolicyAlgorithm):
             target_entropy=self.target_entropy, ent_coef=self.ent_coef, learning_rate=self.lr_schedule(1), device=self.device
         )
         if self.inner_optimizer == "sac":
-            sac_kwargs: dict[str, Any] = dict(gamma=self.gamma, tau=self.tau, **entropy_kwargs)
+            sac_kwargs: dict[str, Any] = dict(gamma=self.gamma, tau=self.tau, entropy_dims=action_dim, **entropy_kwargs)
             self.local_learner = ConstrainedSAC(
                 "local",
                 policy.actor_q,
@@ -915,60 +931,70 @@ class DCPU(OffPolicyAlgorithm):
         batch_size: int,
         member: int | None = None,
     ) -> float:
-        """Model rollouts (or plans) of ``learner``'s actor, then its updates; returns the ensemble disagreement along them."""
+        """
+        One procedure: model rollouts of ``learner``'s actor from real states (the procedure's own
+        states, where its trust region is measured), its updates, then the trust region enforced
+        on the policy it hands on.
+
+        :return: The width of the ensemble's confidence set along the rollouts (omega).
+        """
         stepper = ModelStepper(
             self.dynamics,
             mode=mode,
             member=member,
-            reward_fn=self.reward_fn,
+            reward_fn=self.reward_fn,  # type: ignore[arg-type]
             termination_fn=self.termination_fn,  # type: ignore[arg-type]
             unscale_action=self._unscale_action,
             hallucination_dim=self.policy.hallucination_dim,
             beta=self.ofu_beta,
+            epistemic=self.ofu_sigma == "epistemic",
         )
         actor = learner.actor
         if isinstance(learner, ConstrainedBPTT):
-            self.logger.record("model/rollout_length", self.bptt_horizon)
-            with self._timed(f"{learner.name}_updates"):  # the rollouts are part of each gradient step
-                diverged, disagreement = learner.update(
+            length = self.bptt_horizon
+        elif isinstance(learner, ConstrainedDistillation):
+            length = self.mpc_horizon
+        else:
+            length = rollout_length_at(self.rollout_length, self.num_timesteps)
+        self.logger.record("model/rollout_length", length)
+        start_obs = self._sample_real(self.rollout_batch_size).observations
+        # The actor is still the procedure's reference here: eq. 8's states are those pi_{t-1}
+        # visits under the mean model, eq. 9's those of q_t under the ensemble.
+        with self._timed(f"{learner.name}_rollouts"):
+            if isinstance(learner, ConstrainedPPO):
+                trajectories = imagined_trajectories(stepper, actor, start_obs, length)
+                own_states, omega = trajectories.observations[trajectories.valid], trajectories.disagreement
+            else:
+                data = buffer if isinstance(learner, ConstrainedSAC) else None
+                rollouts = branched_rollouts(stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, data)
+                own_states, omega = rollouts.states, rollouts.disagreement
+        learner.trust_region.observe_uncertainty(omega)
+        if isinstance(learner, ConstrainedDistillation):
+            with self._timed(f"{learner.name}_planning"):
+                plan = self.planner.plan(actor, self._sample_real(self.mpc_plan_states).observations, mode, member)
+        with self._timed(f"{learner.name}_updates"):
+            if isinstance(learner, ConstrainedBPTT):
+                diverged = learner.update(
                     stepper, lambda: self._sample_real(batch_size).observations, gradient_steps, self.logger
                 )
-        elif isinstance(learner, ConstrainedDistillation):
-            self.logger.record("model/rollout_length", self.mpc_horizon)
-            start_obs = self._sample_real(self.mpc_plan_states).observations
-            with self._timed(f"{learner.name}_planning"):
-                plan = self.planner.plan(actor, start_obs, mode, member)
-                with th.inference_mode():
-                    disagreement = float(stepper(start_obs, plan.actions[:, 0]).disagreement)
-            with self._timed(f"{learner.name}_updates"):
+            elif isinstance(learner, ConstrainedDistillation):
                 diverged = learner.update(plan, gradient_steps, batch_size, self.logger)
-        else:
-            start_obs = self._sample_real(self.rollout_batch_size).observations
-            length = rollout_length_at(self.rollout_length, self.num_timesteps)
-            self.logger.record("model/rollout_length", length)
-            if isinstance(learner, ConstrainedPPO):
-                with self._timed(f"{learner.name}_rollouts"):
-                    trajectories = imagined_trajectories(stepper, actor, start_obs, length)
-                disagreement = trajectories.disagreement
-                with self._timed(f"{learner.name}_updates"):
-                    diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
+            elif isinstance(learner, ConstrainedPPO):
+                diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
             else:
-                with self._timed(f"{learner.name}_rollouts"):
-                    disagreement = branched_rollouts(
-                        stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, buffer
-                    )
-                with self._timed(f"{learner.name}_updates"):
-                    diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
+                diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
         self._record_divergence(f"the {learner.name} policy update", diverged)
-        if self.kl_backtracks and not diverged:
-            kl, fraction = learner.enforce_trust_region(
-                self._sample_real(self.rollout_batch_size).observations, self.kl_backtracks
-            )
-            self.logger.record(f"{learner.name}/kl_final", kl)
-            self.logger.record(f"{learner.name}/step_fraction", fraction)
+        if self.kl_backtracks and not diverged and len(own_states):
+            handed_on = learner.enforce_trust_region(own_states, self.kl_backtracks)
+            self.logger.record(f"{learner.name}/kl_final", handed_on.kl)
+            self.logger.record(f"{learner.name}/step_fraction", handed_on.fraction)
+            self.logger.record(f"{learner.name}/tr_active", int(handed_on.active))
+            self.logger.record(f"{learner.name}/improvement", handed_on.improvement)
+        eta = learner.trust_region.current_eta()
+        self.logger.record(f"{learner.name}/eta", float("nan") if eta is None else eta)
         if stepper.nonfinite:
             self.logger.record("model/nonfinite_predictions", stepper.nonfinite)
-        return disagreement
+        return omega
 
     def _record_divergence(self, part: str, diverged: bool) -> None:
         """Count divergences (the part already restored its last good weights); raise if they persist."""
@@ -1007,6 +1033,33 @@ class DCPU(OffPolicyAlgorithm):
 
         return sample
 
+    def _psrl_draw(self) -> int:
+        """
+        PSRL's Thompson sampling (Osband et al. 2013): one elite member, a sample of the
+        posterior over models, drawn at the first iteration of each real episode (of the first
+        env) and kept for all of that episode's iterations. The policy learns from that member's
+        model data alone: the model buffer is emptied at each draw.
+        """
+        if self.psrl_member is None:
+            elites = self.dynamics.elite_indices.cpu().numpy()
+            self.psrl_member = int(elites[np.random.randint(len(elites))])
+            self.conservative_buffer.clear()
+        self.logger.record("psrl/member", self.psrl_member)
+        return self.psrl_member
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if self.exploration == "psrl" and dones[0]:
+            self.psrl_member = None  # the next episode gets a member of its own
+
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         """One DCPU iteration: model learning, then the two constrained policy procedures."""
         self.policy.set_training_mode(True)
@@ -1020,24 +1073,23 @@ class DCPU(OffPolicyAlgorithm):
         policy.actor_prev.load_state_dict(policy.actor.state_dict())  # pi_{t-1}, frozen
         if self.exploration == "dcpu":
             # Locally greedy update: q starts from pi_{t-1}, under the mean model.
-            policy.actor_q.load_state_dict(policy.actor.state_dict())
+            policy.hand_on(policy.actor, policy.actor_q)
             if self.local_update:
                 self._improve(self.local_learner, self.local_buffer, "mean", gradient_steps, batch_size)
             # Conservative exploration update: pi starts from q_t, under the ensemble.
-            policy.actor.load_state_dict(policy.actor_q.state_dict())
+            policy.hand_on(policy.actor_q, policy.actor)
             mode, member = "ensemble", None
         elif self.exploration == "greedy":
             mode, member = "ensemble", None
-        elif self.exploration == "psrl":  # Thompson sampling of one member per iteration
-            mode, member = "member", int(np.random.randint(self.ensemble_size))
-            self.logger.record("psrl/member", member)
+        elif self.exploration == "psrl":
+            mode, member = "member", self._psrl_draw()
         else:  # ofu: the actor's u picks the next state inside the confidence set
             mode, member = "optimistic", None
         if self._runs_conservative_update:
             self.rollout_disagreement = self._improve(
                 self.conservative_learner, self.conservative_buffer, mode, gradient_steps, batch_size, member
             )
-            self.logger.record("model/disagreement", self.rollout_disagreement)
+            self.logger.record("model/omega", self.rollout_disagreement)
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

@@ -24,3 +24,20 @@ def gaussian_log_prob(mean: th.Tensor, log_std: th.Tensor, gaussian_actions: th.
     """
     z = (gaussian_actions - mean) / log_std.exp()
     return (-0.5 * z**2 - log_std - 0.5 * math.log(2 * math.pi)).sum(dim=-1)
+
+
+def squashed_log_prob(mean: th.Tensor, log_std: th.Tensor, gaussian_actions: th.Tensor, dims: int | None = None) -> th.Tensor:
+    """
+    Log-density of the tanh-squashed actions ``tanh(gaussian_actions)`` (SB3's
+    ``SquashedDiagGaussianDistribution``, the same epsilon), summed over the first ``dims``
+    action dimensions (``None``: all of them; OFU's entropy covers the real action, not the
+    hallucinated control that follows it).
+    """
+    mean, log_std, gaussian_actions = (x[..., :dims] for x in (mean, log_std, gaussian_actions))
+    return gaussian_log_prob(mean, log_std, gaussian_actions) - th.log(1 - th.tanh(gaussian_actions) ** 2 + 1e-6).sum(dim=-1)
+
+
+def sample_squashed(mean: th.Tensor, log_std: th.Tensor, dims: int | None = None) -> tuple[th.Tensor, th.Tensor]:
+    """A reparameterized squashed sample and its :func:`squashed_log_prob` over the first ``dims`` dimensions."""
+    gaussian = mean + log_std.exp() * th.randn_like(mean)
+    return th.tanh(gaussian), squashed_log_prob(mean, log_std, gaussian, dims)

@@ -181,6 +181,16 @@ class DCPUPolicy(SACPolicy):
         data = super()._get_constructor_parameters()
         return {**data, "hallucination_dim": self.hallucination_dim, "value_functions": self.value_functions}
 
+    @staticmethod
+    def hand_on(source: Actor, target: Actor) -> None:
+        """
+        Start ``target`` where ``source`` is: its weights and its Adam moments. pi_{t-1} -> q_t ->
+        pi_t is one sequence of parameters, each procedure continuing the previous one's step,
+        so the optimizer state travels with the weights rather than restarting each time.
+        """
+        target.load_state_dict(source.state_dict())
+        target.optimizer.load_state_dict(source.optimizer.state_dict())
+
     def set_training_mode(self, mode: bool) -> None:
         super().set_training_mode(mode)
         self.actor_q.set_training_mode(mode)

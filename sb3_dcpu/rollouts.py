@@ -9,9 +9,9 @@ from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import gaussian_log_prob
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+from sb3_dcpu.dynamics.reward import RewardFn
 from sb3_dcpu.dynamics.termination import TerminationFn
 
-RewardFn = Callable[[th.Tensor, th.Tensor, th.Tensor], th.Tensor]
 RolloutLength = int | tuple[int, int, int, int]
 
 
@@ -48,6 +48,11 @@ class ModelBuffer:
         self.dones[idx] = dones.reshape(-1, 1).float()
         self.pos = (self.pos + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
+
+    def clear(self) -> None:
+        """Forget every transition (the storage stays allocated)."""
+        self.pos = 0
+        self.size = 0
 
     def sample(self, batch_size: int) -> ReplayBufferSamples:
         if self.size == 0:
@@ -101,6 +106,8 @@ class ModelStepper:
     :param hallucination_dim: Trailing policy outputs that are hallucinated controls ``u``
         (``mode="optimistic"``); the model and the two functions see only the real action.
     :param beta: Confidence-set width of ``mode="optimistic"``.
+    :param epistemic: ``mode="optimistic"``'s sigma: the members' spread (HUCRL) or, if
+        ``False``, the moment-matched total std.
     """
 
     def __init__(
@@ -113,6 +120,7 @@ class ModelStepper:
         unscale_action: Callable[[th.Tensor], th.Tensor] | None = None,
         hallucination_dim: int = 0,
         beta: float = 1.0,
+        epistemic: bool = True,
     ) -> None:
         self.dynamics = dynamics
         self.mode = mode
@@ -122,12 +130,28 @@ class ModelStepper:
         self.unscale_action = unscale_action
         self.hallucination_dim = hallucination_dim
         self.beta = beta
+        self.epistemic = epistemic
         self.nonfinite = 0  # predictions discarded for NaN/inf
 
-    def __call__(self, obs: th.Tensor, actions: th.Tensor) -> ModelTransition:
+    def draw_members(self, n: int) -> th.Tensor | None:
+        """
+        With ``mode="ensemble"``, one elite member for each of ``n`` trajectories (the paper's
+        Algorithm 2: a trajectory is rolled out in one sampled model, so that values estimate
+        ``E_f[V^f_pi]``, not the value of the mixture MDP); ``None`` in the other modes.
+        """
+        return self.dynamics.draw_members(n) if self.mode == "ensemble" else None
+
+    def __call__(self, obs: th.Tensor, actions: th.Tensor, members: th.Tensor | None = None) -> ModelTransition:
+        """
+        :param obs: ``[n, obs_dim]`` states.
+        :param actions: ``[n, action_dim (+ hallucination_dim)]`` learner-scale actions.
+        :param members: With ``mode="ensemble"``, each row's member (:meth:`draw_members`);
+            ``None`` draws a member per row for this step alone.
+        """
         real_actions = actions[:, : actions.shape[1] - self.hallucination_dim]
         hallucination = actions[:, real_actions.shape[1] :] if self.hallucination_dim else None
-        step = self.dynamics.step(obs, real_actions, self.mode, self.member, hallucination, self.beta)
+        member = members if self.mode == "ensemble" else self.member
+        step = self.dynamics.step(obs, real_actions, self.mode, member, hallucination, self.beta, self.epistemic)
         env_actions = real_actions if self.unscale_action is None else self.unscale_action(real_actions)
         rewards = step.reward if self.reward_fn is None else self.reward_fn(obs, env_actions, step.next_obs)
         assert rewards is not None, "The ensemble learns no reward, so a reward_fn is required."
@@ -141,38 +165,52 @@ class ModelStepper:
         return ModelTransition(next_obs, rewards, dones, finite, th.nan_to_num(step.disagreement))
 
 
+class Rollouts(NamedTuple):
+    """What a batch of branched rollouts visited."""
+
+    states: th.Tensor
+    """``[m, obs_dim]``: every state an action was taken in (the procedure's own states)."""
+    disagreement: float
+    """The mean width of the ensemble's confidence set along the rollouts (eq. 5)."""
+
+
 @th.inference_mode()
 def branched_rollouts(
     stepper: ModelStepper,
     policy: Callable[[th.Tensor], th.Tensor],
     start_obs: th.Tensor,
     length: int,
-    buffer: ModelBuffer,
-) -> float:
+    buffer: ModelBuffer | None = None,
+) -> Rollouts:
     """
     Roll the policy out in the model for ``length`` steps from every start state at once,
     adding every transition to ``buffer`` (off-policy learners). Rollouts stop where they
-    terminate.
+    terminate; with ``mode="ensemble"`` each keeps one elite member throughout.
 
     :param stepper: The model transition.
     :param policy: Maps observations to (sampled) actions in the replay buffer's scale.
     :param start_obs: ``[n, obs_dim]`` real states to branch from.
     :param length: Steps per rollout.
-    :param buffer: Where transitions go.
-    :return: The mean ensemble disagreement along the rollouts.
+    :param buffer: Where transitions go (``None``: only the visited states are returned).
     """
     obs = start_obs
-    disagreements = []
+    members = stepper.draw_members(obs.shape[0])
+    visited, disagreements = [], []
     for _ in range(length):
         if obs.shape[0] == 0:
             break
         actions = policy(obs)
-        transition = stepper(obs, actions)
+        transition = stepper(obs, actions, members)
         keep = transition.finite
-        buffer.add(obs[keep], actions[keep], transition.rewards[keep], transition.next_obs[keep], transition.dones[keep])
+        if buffer is not None:
+            buffer.add(obs[keep], actions[keep], transition.rewards[keep], transition.next_obs[keep], transition.dones[keep])
+        visited.append(obs)
         disagreements.append(transition.disagreement)
-        obs = transition.next_obs[keep & ~transition.dones]
-    return float(th.stack(disagreements).mean()) if disagreements else 0.0
+        alive = keep & ~transition.dones
+        obs = transition.next_obs[alive]
+        members = None if members is None else members[alive]
+    disagreement = float(th.stack(disagreements).mean()) if disagreements else 0.0
+    return Rollouts(th.cat(visited) if visited else start_obs[:0], disagreement)
 
 
 class Trajectories(NamedTuple):
@@ -195,7 +233,8 @@ class Trajectories(NamedTuple):
 def imagined_trajectories(stepper: ModelStepper, actor: Actor, start_obs: th.Tensor, length: int) -> Trajectories:
     """
     Sample ``length``-step trajectories of ``actor`` in the model from every start state at
-    once, keeping the batch shape (terminated rollouts are masked, not dropped).
+    once, keeping the batch shape (terminated rollouts are masked, not dropped); with
+    ``mode="ensemble"`` each trajectory keeps one elite member throughout.
 
     :param stepper: The model transition.
     :param actor: A tanh-squashed Gaussian actor.
@@ -203,13 +242,14 @@ def imagined_trajectories(stepper: ModelStepper, actor: Actor, start_obs: th.Ten
     :param length: Horizon.
     """
     obs = start_obs
+    members = stepper.draw_members(obs.shape[0])
     valid = th.ones(obs.shape[0], dtype=th.bool, device=obs.device)
     columns: dict[str, list[th.Tensor]] = {key: [] for key in ("obs", "gaussian", "log_prob", "reward", "done", "valid")}
     disagreements = []
     for _ in range(length):
         mean, log_std, _ = actor.get_action_dist_params(obs)
         gaussian = mean + log_std.exp() * th.randn_like(mean)
-        transition = stepper(obs, th.tanh(gaussian))
+        transition = stepper(obs, th.tanh(gaussian), members)
         for key, value in zip(
             columns,
             (

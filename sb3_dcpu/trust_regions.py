@@ -59,6 +59,12 @@ class TrustRegion(BaseCallback):
         """The threshold for the coming update; ``None`` means unconstrained."""
         raise NotImplementedError
 
+    def observe_uncertainty(self, omega: float) -> None:
+        """
+        Take the width of the confidence set measured along the procedure's rollouts (what an
+        uncertainty-dependent threshold follows; the others ignore it).
+        """
+
     def state_objects(self) -> list[Any]:
         """The dual variable and its optimizer (what an update changes here), if constrained."""
         return [obj for obj in (self.log_lambda, self.dual_optimizer) if obj is not None]
@@ -174,10 +180,13 @@ class LinearTrustRegion(ScheduleTrustRegion):
 
 class AdaptiveTrustRegion(TrustRegion):
     """
-    The uncertainty-dependent threshold of Corollary 1: ``eta = alpha * omega``, with omega
-    the ensemble disagreement measured along the policy's latest model rollouts
-    (``DCPU.rollout_disagreement``: the mean std across elite members of their predicted,
-    normalized next states and rewards).
+    The uncertainty-dependent threshold of Corollary 1. Eq. 12 bounds the *total variation*
+    by ``alpha * omega``, with omega the width of the ensemble's confidence set (eq. 5, the
+    largest distance between two elite members' predictions) averaged along the policy's model
+    rollouts. DCPU constrains the KL, so the bound is carried over by Pinsker's inequality
+    (``TV <= sqrt(KL / 2)``): ``eta = 2 * (alpha * omega)**2`` keeps ``TV <= alpha * omega``.
+    Omega is measured on each procedure's own rollouts before its updates
+    (:meth:`observe_uncertainty`), so the first iteration is constrained too.
 
     :param alpha: The coefficient, ``> 0``.
     :param init_lambda: Initial value of the dual variable.
@@ -188,10 +197,13 @@ class AdaptiveTrustRegion(TrustRegion):
         if not alpha > 0:
             raise ValueError(f"eta2_alpha={alpha!r} must be > 0 for the adaptive trust region.")
         self.alpha = float(alpha)
+        self.omega: float | None = None
+
+    def observe_uncertainty(self, omega: float) -> None:
+        self.omega = float(omega)
 
     def current_eta(self) -> float | None:
-        omega = None if self.model is None else getattr(self.model, "rollout_disagreement", None)
-        return None if omega is None else self.alpha * omega
+        return None if self.omega is None else 2.0 * (self.alpha * self.omega) ** 2
 
 
 class NoTrustRegion(TrustRegion):

@@ -49,7 +49,7 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, s
     for key in [
         "model/train_loss",
         "model/holdout_loss",
-        "model/disagreement",
+        "model/omega",
         "model/rollout_length",
         "model/local_buffer_size",
         "local/kl",
@@ -73,12 +73,12 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, s
     assert finals and max(finals) <= 0.1
 
 
-@pytest.mark.parametrize("inner_optimizer, default", [("sac", 10), ("ppo", 10), ("bptt", 0), ("mpc", 10)])
-def test_line_search_default_depends_on_the_back_end(tiny_kwargs, tmp_path, inner_optimizer, default):
+@pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
+def test_every_back_end_binds_its_trust_region_by_default(tiny_kwargs, tmp_path, inner_optimizer):
     model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
-    assert model.kl_backtracks == default
+    assert model.kl_backtracks == 10
     model.save(tmp_path / "m")
-    assert DCPU.load(tmp_path / "m").kl_backtracks == default
+    assert DCPU.load(tmp_path / "m").kl_backtracks == 10
     assert make_model(tiny_kwargs, inner_optimizer=inner_optimizer, kl_backtracks=3).kl_backtracks == 3
 
 
@@ -349,7 +349,7 @@ def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rol
         loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0], atol=1e-6
     )
     if eta2 == "adaptive":
-        assert model.conservative_trust_region.current_eta() == pytest.approx(model.rollout_disagreement)
+        assert model.conservative_trust_region.current_eta() == pytest.approx(2 * model.rollout_disagreement**2)
     if calibrate:
         assert not th.equal(model.dynamics.calibration_scale, th.ones_like(model.dynamics.calibration_scale))
         th.testing.assert_close(loaded.dynamics.calibration_scale, model.dynamics.calibration_scale)

@@ -76,15 +76,16 @@ def test_make_trust_region_from_hyperparameters(spec, cls, eta):
     assert region.current_eta() == eta
 
 
-def test_adaptive_threshold_is_alpha_times_disagreement():
+def test_adaptive_threshold_is_corollary_1_through_pinsker():
     region = make_trust_region("adaptive", "eta2", alpha=2.0)
     assert isinstance(region, AdaptiveTrustRegion)
-
-    class Model:
-        rollout_disagreement = 0.25
-
-    region.model = Model()
-    assert region.current_eta() == pytest.approx(0.5)
+    assert region.current_eta() is None  # nothing measured yet
+    region.observe_uncertainty(0.1)
+    # TV <= alpha * omega = 0.2 as a KL bound: 2 * 0.2**2.
+    assert region.current_eta() == pytest.approx(0.08)
+    fixed = make_trust_region(0.1, "eta2")
+    fixed.observe_uncertainty(5.0)
+    assert fixed.current_eta() == 0.1
 
 
 @pytest.mark.parametrize("spec", [-0.1, "fast", "lin_a_b", True, [0.1]])
@@ -167,34 +168,70 @@ def _kl(learner, obs):
     return float(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean())
 
 
-def test_line_search_shrinks_the_step_into_the_trust_region(tiny_kwargs):
+def _without_surrogate(learner):
+    learner.surrogate = lambda obs, noise: None  # the bisection alone, no acceptance rule
+    return learner
+
+
+@pytest.mark.parametrize("bisections", [5, 20])
+def test_line_search_hands_on_a_policy_on_the_trust_region_boundary(tiny_kwargs, bisections):
     learner, obs = _perturbed_learner(tiny_kwargs)
+    _without_surrogate(learner)
     start = [p.detach().clone() for p in learner.reference.parameters()]
     moved = [p.detach().clone() for p in learner.actor.parameters()]
-    assert _kl(learner, obs) > 0.1
-    kl, fraction = learner.enforce_trust_region(obs, max_backtracks=20)
-    assert 0.0 < fraction < 1.0
-    assert kl == pytest.approx(_kl(learner, obs)) and kl <= 0.1
+    eta = learner.trust_region.current_eta()
+    assert _kl(learner, obs) > eta
+    step = learner.enforce_trust_region(obs, bisections=bisections)
+    assert step.active and 0.0 < step.fraction < 1.0
+    assert step.kl == pytest.approx(_kl(learner, obs)) and step.kl <= eta
+    # It binds: a fraction 2**-bisections longer leaves the trust region.
+    assert step.kl >= 0.5 * eta
     # The policy handed on lies on the segment from the reference to where the updates went.
     for param, origin, end in zip(learner.actor.parameters(), start, moved, strict=True):
-        th.testing.assert_close(param, origin + fraction * (end - origin))
-    # One halving fewer would have left the bound violated: the longest step that fits is kept.
+        th.testing.assert_close(param, origin + step.fraction * (end - origin))
     with th.no_grad():
         for param, origin, end in zip(learner.actor.parameters(), start, moved, strict=True):
-            param.copy_(origin + 2 * fraction * (end - origin))
-    assert _kl(learner, obs) > 0.1
+            param.copy_(origin + (step.fraction + 2.0**-bisections) * (end - origin))
+    assert _kl(learner, obs) > eta
 
 
 def test_line_search_drops_a_step_it_cannot_fit(tiny_kwargs):
     learner, obs = _perturbed_learner(tiny_kwargs)
-    kl, fraction = learner.enforce_trust_region(obs, max_backtracks=0)
-    assert fraction == 0.0 and kl == pytest.approx(0.0, abs=1e-6)
+    _without_surrogate(learner)
+    step = learner.enforce_trust_region(obs, bisections=0)
+    assert step.fraction == 0.0 and step.kl == pytest.approx(0.0, abs=1e-6)
     for param, ref in zip(learner.actor.parameters(), learner.reference.parameters(), strict=True):
         th.testing.assert_close(param, ref)
+
+
+def _distance_to_reference(learner):
+    return sum(float(((p - r) ** 2).sum()) for p, r in zip(learner.actor.parameters(), learner.reference.parameters()))
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_line_search_accepts_only_a_step_that_improves_the_surrogate(tiny_kwargs, sign):
+    learner, obs = _perturbed_learner(tiny_kwargs)
+    # A surrogate that rises (sign 1) or falls (sign -1) with the distance from the reference.
+    learner.surrogate = lambda obs, noise: th.tensor(sign * _distance_to_reference(learner))
+    step = learner.enforce_trust_region(obs, bisections=10)
+    assert step.kl <= learner.trust_region.current_eta()
+    if sign > 0:
+        assert step.fraction > 0.0 and step.improvement > 0.0 and step.kl >= 0.5 * learner.trust_region.current_eta()
+    else:  # no fraction of this step improves: the reference is handed on
+        assert step.fraction == 0.0 and step.improvement == 0.0 and _distance_to_reference(learner) == 0.0
+
+
+def test_sac_surrogate_compares_policies_on_the_same_draws(tiny_kwargs):
+    learner, obs = _perturbed_learner(tiny_kwargs)
+    noise = th.randn(obs.shape[0], 1)
+    with th.no_grad():
+        first, second = learner.surrogate(obs, noise), learner.surrogate(obs, noise)
+        other = learner.surrogate(obs, th.randn(obs.shape[0], 1))
+    assert float(first) == float(second) and float(first) != float(other)
 
 
 def test_line_search_leaves_an_unconstrained_update_alone(tiny_kwargs):
     learner, obs = _perturbed_learner(tiny_kwargs, exploration="greedy")  # eta2 is None
     before = _kl(learner, obs)
-    kl, fraction = learner.enforce_trust_region(obs, max_backtracks=10)
-    assert fraction == 1.0 and kl == pytest.approx(before)
+    step = learner.enforce_trust_region(obs, bisections=10)
+    assert step.fraction == 1.0 and not step.active and step.kl == pytest.approx(before)

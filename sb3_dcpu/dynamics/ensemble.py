@@ -128,9 +128,10 @@ class DynamicsEnsemble(nn.Module):
         obs: th.Tensor,
         actions: th.Tensor,
         mode: str = "mean",
-        member: int | None = None,
+        member: int | th.Tensor | None = None,
         hallucination: th.Tensor | None = None,
         beta: float = 1.0,
+        epistemic: bool = True,
     ) -> ModelStep:
         """
         Predict one transition for a batch of states and actions.
@@ -138,39 +139,43 @@ class DynamicsEnsemble(nn.Module):
         :param obs: ``[batch, obs_dim]`` raw observations.
         :param actions: ``[batch, action_dim]`` actions as stored in the replay buffer.
         :param mode: ``"mean"``: the mean model (mean over elites of the members' means);
-            ``"ensemble"``: each transition from an elite member drawn uniformly at random
-            (sampling its Gaussian when probabilistic); ``"member"``: member ``member`` alone;
-            ``"optimistic"``: HUCRL's hallucinated control, next state
-            ``mu + beta * sigma * u`` inside the confidence set (moment-matched ensemble
-            mean and calibrated std; the reward is the mean prediction).
-        :param member: Member index for ``mode="member"``.
+            ``"ensemble"``: row ``i`` from elite member ``member[i]`` (a ``[batch]`` tensor, one
+            member per trajectory, drawn by :meth:`draw_members`), or from a member drawn for each
+            row of this step when ``member`` is ``None`` (sampling its Gaussian when
+            probabilistic); ``"member"``: member ``member`` (an int) alone; ``"optimistic"``:
+            HUCRL's hallucinated control, next state ``mu + beta * sigma * u`` inside the
+            confidence set (the reward is the mean prediction).
+        :param member: The member (``"member"``) or the members per row (``"ensemble"``).
         :param hallucination: ``u`` in [-1, 1], ``[batch, obs_dim]``, for ``mode="optimistic"``.
         :param beta: Width of the confidence set for ``mode="optimistic"``.
+        :param epistemic: With ``mode="optimistic"``, sigma is the spread of the elites' means
+            (HUCRL's epistemic std); ``False``: the moment-matched total std, aleatoric included.
         """
         all_mean, all_logvar = self(self.normalize_inputs(obs, actions))
         elites = self.elite_indices
         mean = all_mean[elites]
         center = mean.mean(dim=0)
         scale = self.calibration_scale
-        disagreement = (mean.std(dim=0) * scale).mean() if len(elites) > 1 else mean.new_zeros(())
+        disagreement = self.confidence_width(mean)
         batch = obs.shape[0]
         rows = th.arange(batch, device=obs.device)
         if mode == "mean":
             target = center
         elif mode in ("ensemble", "member"):
             if mode == "ensemble":
-                chosen = elites[th.randint(len(elites), (batch,), device=obs.device)]
-            elif member is None or not 0 <= member < self.ensemble_size:
+                chosen = self.draw_members(batch) if member is None else th.as_tensor(member, device=obs.device)
+                if chosen.shape != (batch,):
+                    raise ValueError(f"mode='ensemble' needs one member per row, shape {(batch,)}, got {tuple(chosen.shape)}.")
+            elif not isinstance(member, int) or not 0 <= member < self.ensemble_size:
                 raise ValueError(f"member={member!r} is not a member index in [0, {self.ensemble_size}).")
             else:
                 chosen = th.full((batch,), member, device=obs.device, dtype=th.long)
-            # The calibration temperature scales the deviation from the ensemble mean.
-            target = center + scale * (self._sample(all_mean, all_logvar, chosen, rows) - center)
+            target = self._calibrated(center, self._sample(all_mean, all_logvar, chosen, rows))
         elif mode == "optimistic":
             if hallucination is None or hallucination.shape != (batch, self.obs_dim):
                 shape = None if hallucination is None else tuple(hallucination.shape)
                 raise ValueError(f"mode='optimistic' needs hallucination of shape {(batch, self.obs_dim)}, got {shape}.")
-            _, std = self._moments(all_mean, all_logvar)
+            _, std = self._moments(all_mean, None if epistemic else all_logvar)
             u = th.cat([hallucination, hallucination.new_zeros(batch, self.out_dim - self.obs_dim)], dim=1)
             target = center + beta * std * u
         else:
@@ -180,6 +185,30 @@ class DynamicsEnsemble(nn.Module):
         reward = target[:, self.obs_dim] if self.learn_reward else None
         return ModelStep(next_obs, reward, disagreement)
 
+    def draw_members(self, n: int) -> th.Tensor:
+        """``n`` elite members drawn uniformly with replacement: one per model trajectory."""
+        elites = self.elite_indices
+        return elites[th.randint(len(elites), (n,), device=elites.device)]
+
+    def confidence_width(self, elite_means: th.Tensor) -> th.Tensor:
+        """
+        The paper's width of the confidence set (eq. 5), ``omega(s, a) = max_{f, f'} ||f(s, a) - f'(s, a)||_2``
+        over pairs of elite members, in normalized target units with the calibration temperature,
+        averaged over the batch (0 with a single elite).
+
+        :param elite_means: ``[elites, batch, out]`` normalized predicted means.
+        """
+        if elite_means.shape[0] < 2:
+            return elite_means.new_zeros(())
+        scaled = elite_means * self.calibration_scale
+        pairwise = th.cdist(scaled.transpose(0, 1), scaled.transpose(0, 1))  # [batch, elites, elites]
+        return pairwise.amax(dim=(1, 2)).mean()
+
+    def _calibrated(self, center: th.Tensor, prediction: th.Tensor) -> th.Tensor:
+        # The calibration temperature scales a member's deviation from the ensemble mean, in
+        # step and step_members alike (for deterministic members that deviation is all there is).
+        return center + self.calibration_scale * (prediction - center)
+
     def step_members(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor | None]:
         """
         Every member propagates its own states (PETS's "TS-inf" particles): the expectation
@@ -188,14 +217,20 @@ class DynamicsEnsemble(nn.Module):
         :param obs: ``[E, batch, obs_dim]`` raw observations, row ``e`` for member ``e``.
         :param actions: ``[E, batch, action_dim]`` (or ``[batch, action_dim]`` for all members).
         :return: next observations ``[E, batch, obs_dim]`` (probabilistic members sample their
-            Gaussian, its std scaled by the calibration temperature) and the learned rewards
+            Gaussian; the calibration temperature scales each prediction's deviation from the
+            elites' mean, as in :meth:`step`) and the learned rewards
             ``[E, batch]`` (``None`` when a known reward function is used).
         """
         actions = actions.expand(obs.shape[0], -1, -1) if actions.dim() == 2 else actions
         mean, logvar = self(self.normalize_inputs(obs, actions))
-        if logvar is not None:
-            mean = mean + th.randn_like(mean) * (0.5 * logvar).exp() * self.calibration_scale
-        target = mean * self.target_std + self.target_mean
+        target = mean if logvar is None else mean + th.randn_like(mean) * (0.5 * logvar).exp()
+        if bool((self.calibration_scale != 1).any()):
+            # The elites' mean at each particle's own state: every elite predicts every particle.
+            particles = self.normalize_inputs(obs, actions).reshape(1, -1, self.obs_dim + self.action_dim)
+            cross, _ = self(particles.expand(self.ensemble_size, -1, -1))
+            center = cross[self.elite_indices].mean(dim=0).reshape(mean.shape)
+            target = self._calibrated(center, target)
+        target = target * self.target_std + self.target_mean
         next_obs = th.clamp(obs + target[..., : self.obs_dim], self.obs_low, self.obs_high)
         return next_obs, (target[..., self.obs_dim] if self.learn_reward else None)
 

@@ -1,5 +1,7 @@
 """What the inner optimizers share: the actor each improves, its trust region and, for SAC and BPTT, the entropy bonus."""
 
+from typing import NamedTuple
+
 import torch as th
 from stable_baselines3.sac.policies import Actor
 
@@ -28,41 +30,86 @@ class InnerOptimizer:
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [self.actor.optimizer]
 
-    @th.no_grad()
-    def enforce_trust_region(self, obs: th.Tensor, max_backtracks: int) -> tuple[float, float]:
+    def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor | None:
         """
-        Backtrack the actor from where its updates took it towards ``reference`` (its start)
-        until ``E_obs[KL(actor || reference)] <= eta``: the step is halved up to
-        ``max_backtracks`` times, and dropped if the bound still fails.
+        The procedure's own objective of the current actor on ``obs``, to be maximized, with the
+        Gaussian draws ``noise`` fixed (common random numbers, so that two policies are compared
+        on the same draws); ``None`` where the learner has no critic to evaluate it with.
+        """
+        return None
 
-        :param obs: States the KL is averaged over.
-        :param max_backtracks: Halvings of the step before it is dropped.
-        :return: The KL after the line search and the fraction of the step kept.
+    @th.no_grad()
+    def enforce_trust_region(self, obs: th.Tensor, bisections: int) -> "TrustRegionStep":
+        """
+        Hand on a policy inside the trust region ``E_obs[KL(actor || reference)] <= eta`` that is
+        no worse than the reference on :meth:`surrogate` (TRPO's acceptance rule).
+
+        The actor's parameters move along the line from ``reference`` (where the procedure
+        started) to where its updates took them. If the full step leaves the trust region, a
+        bisection of ``bisections`` steps finds the largest fraction of it whose KL is at most
+        eta, so the policy handed on sits on the boundary, not far inside it. A step that does
+        not improve the surrogate is halved until it does, and dropped if it never does.
+
+        :param obs: The procedure's own states (its model rollouts), the KL is averaged over.
+        :param bisections: Steps of the bisection (and of the halving of a non-improving step).
         """
         ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
+        noise = th.randn_like(ref_mean)
 
         def kl() -> float:
             mean, log_std, _ = self.actor.get_action_dist_params(obs)
             return float(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean())
 
-        eta = self.trust_region.current_eta()
-        value = kl()
-        if eta is None or value <= eta:
-            return value, 1.0
         params = list(self.actor.parameters())
         start = [p.detach().clone() for p in self.reference.parameters()]
-        step = [p - s for p, s in zip(params, start, strict=True)]
-        fraction = 1.0
-        for _ in range(max_backtracks):
-            fraction /= 2
+        step = [p.detach() - s for p, s in zip(params, start, strict=True)]
+
+        def move(fraction: float) -> None:
             for param, origin, delta in zip(params, start, step, strict=True):
                 param.copy_(origin + fraction * delta)
-            value = kl()
-            if value <= eta:
-                return value, fraction
-        for param, origin in zip(params, start, strict=True):
-            param.copy_(origin)
-        return kl(), 0.0
+
+        eta = self.trust_region.current_eta()
+        value = kl()
+        if eta is None:  # an unconstrained update (greedy, psrl, ofu) is handed on as it is
+            return TrustRegionStep(value, 1.0, False, 0.0)
+        move(0.0)
+        baseline = self.surrogate(obs, noise)
+        move(1.0)
+        fraction, active = 1.0, value > eta
+        if active:
+            low, high = 0.0, 1.0  # KL(low) <= eta < KL(high)
+            for _ in range(bisections):
+                middle = 0.5 * (low + high)
+                move(middle)
+                low, high = (middle, high) if kl() <= eta else (low, middle)
+            fraction = low
+            move(fraction)
+        improvement = 0.0
+        if baseline is not None:
+            improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
+            for _ in range(bisections):
+                if improvement >= 0:
+                    break
+                fraction /= 2
+                move(fraction)
+                improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
+            if improvement < 0:
+                fraction, improvement = 0.0, 0.0
+                move(0.0)
+        return TrustRegionStep(kl(), fraction, active, improvement)
+
+
+class TrustRegionStep(NamedTuple):
+    """What :meth:`InnerOptimizer.enforce_trust_region` handed on."""
+
+    kl: float
+    """``E_obs[KL(actor || reference)]`` of the policy handed on."""
+    fraction: float
+    """The fraction of the procedure's step kept."""
+    active: bool
+    """Whether the trust region was active: the procedure's full step went past eta."""
+    improvement: float
+    """Surrogate of the policy handed on minus the reference's (0 without a surrogate)."""
 
 
 class EntropyRegularized(InnerOptimizer):
@@ -78,6 +125,8 @@ class EntropyRegularized(InnerOptimizer):
     :param ent_coef: ``"auto"``/``"auto_<init>"`` to learn it, or a fixed float.
     :param learning_rate: Learning rate of the entropy coefficient.
     :param device: Torch device.
+    :param entropy_dims: The leading action dimensions the entropy covers (``None``: all;
+        OFU's real action, without the hallucinated control).
     """
 
     def __init__(
@@ -90,9 +139,11 @@ class EntropyRegularized(InnerOptimizer):
         ent_coef: str | float,
         learning_rate: float,
         device: th.device,
+        entropy_dims: int | None = None,
     ) -> None:
         super().__init__(name, actor, reference, trust_region)
         self.target_entropy = target_entropy
+        self.entropy_dims = entropy_dims
         self.log_ent_coef: th.Tensor | None = None
         self.ent_coef_optimizer: th.optim.Adam | None = None
         if isinstance(ent_coef, str) and ent_coef.startswith("auto"):

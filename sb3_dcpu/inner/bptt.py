@@ -84,6 +84,7 @@ class ConstrainedBPTT(EntropyRegularized):
         """
         ent_coef = self.ent_coef
         obs = start_obs
+        members = stepper.draw_members(obs.shape[0])  # one model per trajectory (Algorithm 2)
         alive = th.ones(obs.shape[0], device=obs.device)
         states, rewards, log_probs, kls = [], [], [], []
         for _ in range(self.horizon):
@@ -92,7 +93,7 @@ class ConstrainedBPTT(EntropyRegularized):
                 ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
             kls.append(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std))
             actions, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)  # reparameterized
-            transition = stepper(obs, actions)
+            transition = stepper(obs, actions, members)
             states.append(obs.detach())
             rewards.append((transition.rewards - ent_coef * log_prob) * alive)
             log_probs.append(log_prob.detach())
@@ -113,12 +114,12 @@ class ConstrainedBPTT(EntropyRegularized):
 
     def update(
         self, stepper: ModelStepper, sample_start: Callable[[], th.Tensor], gradient_steps: int, logger: Logger
-    ) -> tuple[bool, float]:
+    ) -> bool:
         """
         Take ``gradient_steps`` actor and value steps, each on fresh rollouts from ``sample_start()``.
 
         :return: Whether the update diverged (then the networks, optimizers and dual are back
-            at their state from before this call) and the mean ensemble disagreement.
+            at their state from before this call).
         """
         snapshot = Snapshot(
             [self.actor, self.value_net, *self.optimizers, *self.entropy_state(), *self.trust_region.state_objects()]
@@ -134,7 +135,7 @@ class ConstrainedBPTT(EntropyRegularized):
                 loss = -ret + self.trust_region.penalty(kl)
                 if not all_finite(loss):
                     snapshot.restore()
-                    return True, 0.0
+                    return True
                 self.actor.optimizer.zero_grad()
                 loss.backward()
                 grad_norms.append(nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm))
@@ -146,7 +147,7 @@ class ConstrainedBPTT(EntropyRegularized):
                 value_loss = F.mse_loss(self.value_net(states.reshape(-1, states.shape[-1])).reshape(-1), targets.reshape(-1))
                 if not all_finite(value_loss):
                     snapshot.restore()
-                    return True, 0.0
+                    return True
                 self.value_net.optimizer.zero_grad()
                 value_loss.backward()
                 nn.utils.clip_grad_norm_(self.value_net.parameters(), self.max_grad_norm)
@@ -157,13 +158,11 @@ class ConstrainedBPTT(EntropyRegularized):
         finally:
             model.requires_grad_(True)
         if gradient_steps == 0:
-            return False, 0.0
-        with th.no_grad():
-            disagreement = float(stepper(states[-1], self.actor(states[-1])).disagreement)
+            return False
         logger.record(f"{self.name}/actor_loss", float(th.stack(actor_losses).mean()))
         logger.record(f"{self.name}/model_return", float(th.stack(returns).mean()))
         logger.record(f"{self.name}/value_loss", float(th.stack(value_losses).mean()))
         logger.record(f"{self.name}/grad_norm", float(th.stack(grad_norms).mean()))
         logger.record(f"{self.name}/ent_coef", float(th.stack(ent_coefs).mean()))
         self.trust_region.log_stats(logger)
-        return False, disagreement
+        return False

@@ -11,7 +11,7 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.sac.policies import Actor
 from torch.nn import functional as F
 
-from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.distributions import diag_gaussian_kl, sample_squashed, squashed_log_prob
 from sb3_dcpu.inner.base import EntropyRegularized
 from sb3_dcpu.policies import EnsembleCritic
 from sb3_dcpu.reliability import Snapshot, all_finite
@@ -37,6 +37,7 @@ class ConstrainedSAC(EntropyRegularized):
     :param ent_coef: ``"auto"``/``"auto_<init>"`` to learn it, or a fixed float.
     :param learning_rate: Learning rate of the entropy coefficient.
     :param device: Torch device.
+    :param entropy_dims: The leading action dimensions the entropy covers (``None``: all).
     """
 
     def __init__(
@@ -53,8 +54,9 @@ class ConstrainedSAC(EntropyRegularized):
         ent_coef: str | float,
         learning_rate: float,
         device: th.device,
+        entropy_dims: int | None = None,
     ) -> None:
-        super().__init__(name, actor, reference, trust_region, target_entropy, ent_coef, learning_rate, device)
+        super().__init__(name, actor, reference, trust_region, target_entropy, ent_coef, learning_rate, device, entropy_dims)
         self.critic = critic
         self.critic_target = critic_target
         self.gamma = gamma
@@ -64,6 +66,14 @@ class ConstrainedSAC(EntropyRegularized):
     def optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [*super().optimizers, self.critic.optimizer]
+
+    def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor:
+        """SAC's actor objective ``E_s[min_k Q_k(s, a) - alpha * log pi(a|s)]``, ``a = tanh(mean + std * noise)``."""
+        mean, log_std, _ = self.actor.get_action_dist_params(obs)
+        gaussian = mean + log_std.exp() * noise
+        log_prob = squashed_log_prob(mean, log_std, gaussian, self.entropy_dims)
+        q = self.critic(obs, th.tanh(gaussian)).min(dim=0).values.reshape(-1)
+        return (q - self.ent_coef * log_prob).mean()
 
     def update(self, sample: Callable[[], ReplayBufferSamples], gradient_steps: int, logger: Logger) -> bool:
         """
@@ -83,7 +93,7 @@ class ConstrainedSAC(EntropyRegularized):
             batch = sample()
             # One actor pass gives the action, its log-probability and the trust-region KL.
             mean, log_std, _ = self.actor.get_action_dist_params(batch.observations)
-            actions_pi, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)  # type: ignore[call-arg]
+            actions_pi, log_prob = sample_squashed(mean, log_std, self.entropy_dims)
             log_prob = log_prob.reshape(-1, 1)
             if not all_finite(log_prob):
                 diverged = True
@@ -94,7 +104,8 @@ class ConstrainedSAC(EntropyRegularized):
             ent_coefs.append(ent_coef)
 
             with th.no_grad():
-                next_actions, next_log_prob = self.actor.action_log_prob(batch.next_observations)
+                next_mean, next_log_std, _ = self.actor.get_action_dist_params(batch.next_observations)
+                next_actions, next_log_prob = sample_squashed(next_mean, next_log_std, self.entropy_dims)
                 next_q = self.critic_target(batch.next_observations, next_actions).min(dim=0).values
                 next_q = next_q - ent_coef * next_log_prob.reshape(-1, 1)
                 target_q = batch.rewards + (1 - batch.dones) * self.gamma * next_q
