@@ -235,3 +235,24 @@ def test_line_search_leaves_an_unconstrained_update_alone(tiny_kwargs):
     before = _kl(learner, obs)
     step = learner.enforce_trust_region(obs, bisections=10)
     assert step.fraction == 1.0 and not step.active and step.kl == pytest.approx(before)
+
+
+@pytest.mark.parametrize("inner_optimizer", ["sac", "bptt"])
+def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs, inner_optimizer):
+    from benchmarks.trust_region import record_handed_on
+    from sb3_dcpu import DCPU
+
+    kwargs = {**tiny_kwargs, "gradient_steps": 20}
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer=inner_optimizer, eta1=0.005, eta2=0.005, **kwargs)
+    records = record_handed_on(model)
+    model.learn(400)
+    for name in ("local", "conservative"):
+        rows = records[name]
+        assert len(rows) == 14 and all(row["eta"] == 0.005 for row in rows)
+        assert all(row["kl"] <= 0.005 * (1 + 1e-6) for row in rows)
+        active = [row for row in rows if row["active"]]
+        assert len(active) >= 3  # the run exercises the bound
+        # The bisection ends on the boundary, unless the acceptance rule then cut a step that
+        # lowered the surrogate (the benchmark counts how often that happens).
+        assert all(row["kl"] >= 0.9 * 0.005 for row in active if row["halvings"] == 0)
+        assert sum(row["halvings"] == 0 for row in active) >= 3

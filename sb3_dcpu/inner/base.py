@@ -71,7 +71,7 @@ class InnerOptimizer:
         eta = self.trust_region.current_eta()
         value = kl()
         if eta is None:  # an unconstrained update (greedy, psrl, ofu) is handed on as it is
-            return TrustRegionStep(value, 1.0, False, 0.0)
+            return TrustRegionStep(value, 1.0, False, 0.0, 0)
         move(0.0)
         baseline = self.surrogate(obs, noise)
         move(1.0)
@@ -84,19 +84,18 @@ class InnerOptimizer:
                 low, high = (middle, high) if kl() <= eta else (low, middle)
             fraction = low
             move(fraction)
-        improvement = 0.0
+        improvement, halvings = 0.0, 0
         if baseline is not None:
             improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
-            for _ in range(bisections):
-                if improvement >= 0:
-                    break
+            while improvement < 0 and halvings < bisections:
+                halvings += 1
                 fraction /= 2
                 move(fraction)
                 improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
             if improvement < 0:
                 fraction, improvement = 0.0, 0.0
                 move(0.0)
-        return TrustRegionStep(kl(), fraction, active, improvement)
+        return TrustRegionStep(kl(), fraction, active, improvement, halvings)
 
 
 class TrustRegionStep(NamedTuple):
@@ -110,6 +109,8 @@ class TrustRegionStep(NamedTuple):
     """Whether the trust region was active: the procedure's full step went past eta."""
     improvement: float
     """Surrogate of the policy handed on minus the reference's (0 without a surrogate)."""
+    halvings: int
+    """How often the acceptance rule halved the step because it lowered the surrogate."""
 
 
 class EntropyRegularized(InnerOptimizer):
