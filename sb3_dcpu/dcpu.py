@@ -171,9 +171,12 @@ class DCPU(OffPolicyAlgorithm):
     :param model_max_epochs: Maximum epochs per fit; ``None`` trains until the holdout loss
         stops improving (MBPO's rule). A fixed small number (the authors' code trains 20)
         leaves the model underfitted while data is scarce.
+    :param model_fit_steps: Budget of minibatch steps per fit (``None``: none), so that a fit
+        costs the same at 100,000 transitions as at 10,000; early stopping still ends it sooner.
     :param model_patience: Epochs without a 1% holdout improvement before early stopping.
     :param model_holdout_ratio: Fraction of the real data held out for early stopping
-        and elite selection.
+        and elite selection, fixed per transition when it is stored (by its place in the
+        replay buffer), so that warm-started members are never evaluated on data they trained on.
     :param model_bootstrap: Bootstrap each member's data (else each member sees all data
         in its own order).
     :param calibrate: Recalibrate the ensemble's predictive std on the holdout split after each
@@ -272,6 +275,7 @@ class DCPU(OffPolicyAlgorithm):
         model_weight_decay: float = 1e-4,
         model_batch_size: int = 256,
         model_max_epochs: int | None = None,
+        model_fit_steps: int | None = None,
         model_patience: int = 5,
         model_holdout_ratio: float = 0.1,
         model_bootstrap: bool = True,
@@ -352,6 +356,7 @@ class DCPU(OffPolicyAlgorithm):
         self.model_weight_decay = model_weight_decay
         self.model_batch_size = model_batch_size
         self.model_max_epochs = model_max_epochs
+        self.model_fit_steps = model_fit_steps
         self.model_patience = model_patience
         self.model_holdout_ratio = model_holdout_ratio
         self.model_bootstrap = model_bootstrap
@@ -432,11 +437,9 @@ class DCPU(OffPolicyAlgorithm):
                 f"exploration='ofu' needs a learner that optimizes the hallucinated controls, which "
                 f"inner_optimizer={self.inner_optimizer!r} does not: use inner_optimizer='sac' or 'ppo'."
             )
-        check(
-            "model_max_epochs",
-            self.model_max_epochs is None or (isinstance(self.model_max_epochs, int) and self.model_max_epochs >= 1),
-            "None or an int >= 1",
-        )
+        for name in ("model_max_epochs", "model_fit_steps"):
+            value = getattr(self, name)
+            check(name, value is None or (isinstance(value, int) and not isinstance(value, bool) and value >= 1), "None or an int >= 1")
         positive_ints = ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq", "model_patience")
         backend_ints = ("bptt_horizon", "mpc_horizon", "mpc_population", "mpc_iterations", "mpc_plan_states")
         for name in (*positive_ints, *backend_ints, "model_buffer_iterations", "max_divergences"):
@@ -876,6 +879,17 @@ class DCPU(OffPolicyAlgorithm):
                 "Load the buffer saved with this model's env."
             )
 
+    def _holdout_mask(self) -> th.Tensor:
+        """
+        Which real transitions the model fit holds out: a fixed pseudo-random function of each
+        transition's place in the replay buffer (Knuth's multiplicative hash), so a transition
+        is held out, or not, for as long as it is stored, and nothing needs saving.
+        """
+        rb = self.replay_buffer
+        n = (rb.buffer_size if rb.full else rb.pos) * rb.n_envs
+        index = th.arange(n, dtype=th.int64, device=self.device)
+        return (index * 2654435761) % 2**32 < int(self.model_holdout_ratio * 2**32)
+
     def _real_transitions(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """All real transitions of the replay buffer, flattened over envs."""
         rb = self.replay_buffer
@@ -906,6 +920,8 @@ class DCPU(OffPolicyAlgorithm):
                 holdout_ratio=self.model_holdout_ratio,
                 bootstrap=self.model_bootstrap,
                 calibrate=self.calibrate,
+                holdout=self._holdout_mask(),
+                max_steps=self.model_fit_steps,
             )
         self._last_model_fit_step = self.num_timesteps
         self._record_divergence("the dynamics model fit", stats["diverged"])
@@ -913,6 +929,7 @@ class DCPU(OffPolicyAlgorithm):
         self.logger.record("model/train_loss", stats["train_loss"])
         self.logger.record("model/holdout_loss", stats["holdout_loss"])
         self.logger.record("model/epochs", stats["epochs"])
+        self.logger.record("model/steps", stats["steps"])
         self.logger.record("model/fit_seconds", stats["seconds"])
         self.logger.record("model/n_train", stats["n_train"])
         for key in ("calibration_error_before", "calibration_error_after"):

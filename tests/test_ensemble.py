@@ -148,3 +148,40 @@ def test_fit_with_calibration_reports_errors():
     stats = model.fit(*_noisy_data(500, seed=0), max_epochs=5, calibrate=True)
     assert stats["calibration_error_after"] <= stats["calibration_error_before"]
     assert not th.equal(model.calibration_scale, th.ones_like(model.calibration_scale))
+
+
+def test_a_fixed_holdout_is_never_trained_on():
+    data = _smooth_data(600)
+    holdout = th.arange(600) % 5 == 0
+    poisoned = data[2].clone()
+    poisoned[holdout] += 100.0  # held-out targets that would wreck any member trained on them
+    stats = []
+    for next_obs in (data[2], poisoned):
+        th.manual_seed(0)
+        model = DynamicsEnsemble(2, 1, ensemble_size=2, hidden_sizes=(16,))
+        stats.append(model.fit(data[0], data[1], next_obs, data[3], max_epochs=3, patience=10, holdout=holdout))
+    assert stats[0]["n_holdout"] == 120 and stats[0]["n_train"] == 480
+    # The same training batches and losses; only the holdout loss sees the poisoned targets.
+    assert stats[0]["train_loss"] == stats[1]["train_loss"]
+    assert stats[1]["holdout_loss"] > 100 * stats[0]["holdout_loss"]
+
+
+@pytest.mark.parametrize("n", [1000, 8000])
+def test_a_fit_budget_bounds_its_steps_whatever_the_data(n):
+    th.manual_seed(0)
+    model = DynamicsEnsemble(2, 1, ensemble_size=2, hidden_sizes=(16,))
+    stats = model.fit(*_smooth_data(n), batch_size=64, max_steps=50, patience=1000)
+    assert stats["steps"] == 50
+    assert stats["epochs"] == (4 if n == 1000 else 1)  # 15 minibatches per epoch at n=1000, 113 at 8000
+
+
+def test_dcpu_holds_out_the_same_transitions_as_data_grows(tiny_kwargs):
+    from sb3_dcpu import DCPU
+
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
+    model.learn(60)
+    early = model._holdout_mask()
+    model.learn(200, reset_num_timesteps=False)
+    later = model._holdout_mask()
+    assert len(later) > len(early) and th.equal(later[: len(early)], early)
+    assert 0.05 < float(later.float().mean()) < 0.2

@@ -309,13 +309,18 @@ class DynamicsEnsemble(nn.Module):
         max_holdout: int = 5000,
         bootstrap: bool = True,
         calibrate: bool = False,
+        holdout: th.Tensor | None = None,
+        max_steps: int | None = None,
     ) -> dict[str, Any]:
         """
         Train every member on real transitions (warm-started from the current weights).
 
-        A holdout split is drawn afresh; each member keeps the weights of its best holdout
-        epoch, training stops after ``patience`` epochs without a 1% improvement of any
-        member, and the ``num_elites`` members with the lowest holdout MSE become elites.
+        The holdout split is ``holdout`` when given (fixed per transition by the caller, so that
+        warm-started members are never evaluated on data they trained on), else drawn afresh;
+        each member keeps the weights of its best holdout epoch, training stops after
+        ``patience`` epochs without a 1% improvement of any member, or when ``max_epochs`` or
+        ``max_steps`` is spent, and the ``num_elites`` members with the lowest holdout MSE
+        become elites.
 
         :param obs: ``[N, obs_dim]``
         :param actions: ``[N, action_dim]``
@@ -329,6 +334,10 @@ class DynamicsEnsemble(nn.Module):
         :param bootstrap: Resample each member's data with replacement; else each member sees
             the whole training split in its own independent order.
         :param calibrate: Recalibrate the predictive std on the holdout split afterwards.
+        :param holdout: ``[N]`` bool, True for the held-out transitions (at most ``max_holdout``
+            of them are used); ``None``: a random ``holdout_ratio`` of the data.
+        :param max_steps: Budget of minibatch steps for this fit (``None``: none), so that a
+            fit's cost does not grow with the data; the last epoch is cut short where it runs out.
         :return: Statistics for logging; ``diverged`` is True when a non-finite loss stopped
             the fit (every member is then back at its best weights), ``dropped_nonfinite``
             counts the non-finite transitions left out.
@@ -339,6 +348,7 @@ class DynamicsEnsemble(nn.Module):
         dropped = int((~finite).sum())
         if dropped:
             obs, actions, next_obs, rewards = obs[finite], actions[finite], next_obs[finite], rewards[finite]
+            holdout = None if holdout is None else holdout[finite]
         n = obs.shape[0]
         if n == 0:
             raise ValueError("No finite transitions to fit the dynamics model on.")
@@ -346,9 +356,15 @@ class DynamicsEnsemble(nn.Module):
         targets = next_obs - obs
         if self.learn_reward:
             targets = th.cat([targets, rewards.reshape(-1, 1)], dim=-1)
-        perm = th.randperm(n, device=obs.device)
-        n_holdout = min(int(n * holdout_ratio), max_holdout) if n >= 10 else 0
-        holdout_idx, train_idx = perm[:n_holdout], perm[n_holdout:]
+        if holdout is None:
+            perm = th.randperm(n, device=obs.device)
+            n_holdout = min(int(n * holdout_ratio), max_holdout) if n >= 10 else 0
+            holdout_idx, train_idx = perm[:n_holdout], perm[n_holdout:]
+        else:
+            held = holdout.to(device=obs.device, dtype=th.bool) if n >= 10 else th.zeros_like(holdout, dtype=th.bool)
+            holdout_idx = th.nonzero(held).reshape(-1)[:max_holdout]
+            train_idx = th.nonzero(~held).reshape(-1)
+            n_holdout = len(holdout_idx)
         n_train = len(train_idx)
 
         self.input_mean.copy_(inputs[train_idx].mean(dim=0))
@@ -377,11 +393,16 @@ class DynamicsEnsemble(nn.Module):
 
         best_loss = self._holdout_mse(holdout_inputs, holdout_targets)
         best_state = self._member_state()
-        epochs_since_improvement, epoch, train_losses, diverged = 0, 0, th.zeros(E), False
+        epochs_since_improvement, epoch, train_losses, diverged, steps = 0, 0, th.zeros(E), False, 0
         for epoch in itertools.count(1) if max_epochs is None else range(1, max_epochs + 1):  # noqa: B007 (read after)
+            if max_steps is not None and steps >= max_steps:
+                epoch -= 1
+                break
             order = member_idx.gather(1, th.argsort(th.rand(E, n_train, device=obs.device), dim=1))
             epoch_losses = []
-            for lo in range(0, n_train, batch_size):
+            end = n_train if max_steps is None else min(n_train, (max_steps - steps) * batch_size)
+            for lo in range(0, end, batch_size):
+                steps += 1
                 idx = order[:, lo : lo + batch_size]
                 loss = self._loss(inputs[idx], targets[idx])
                 if not bool(th.isfinite(loss).all()):
@@ -424,9 +445,10 @@ class DynamicsEnsemble(nn.Module):
             "train_loss": float(train_losses.mean()),
             "holdout_loss": float(elite_loss.mean()),
             "epochs": epoch,
+            "steps": steps,
             "n_train": n_train,
             "n_holdout": n_holdout,
-            "stopped_early": max_epochs is None or epoch < max_epochs,
+            "stopped_early": epochs_since_improvement >= patience,
             "seconds": time.perf_counter() - start,
         }
 
