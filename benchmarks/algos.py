@@ -14,12 +14,16 @@ instead of its distilled policy; every other key goes to the algorithm's constru
   or its defaults.
 - the paper's other systems and DCPU's ablations, each the ``dcpu`` configuration with one
   change: ``greedy``, ``psrl``, ``ofu``, ``local-only`` (no conservative update),
-  ``conservative-only`` (no locally greedy update), ``eta2-none``, ``eta2-adaptive``.
+  ``conservative-only`` (no locally greedy update), ``eta2-none``, ``eta2-adaptive``. They
+  are compared at equal compute: DCPU's two procedures each take ``gradient_steps`` updates
+  on ``rollout_batch_size`` model rollouts per iteration, so a system with one procedure takes
+  twice of each.
 - ``mbpo``: ``greedy`` at MBPO's settings (20 SAC updates and 400 model rollouts per real
   step, 5% real data per batch), the stand-in for mbrl-lib's MBPO.
 """
 
 import ast
+import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +46,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "eta2-none": {"eta2": None},
     "eta2-adaptive": {"eta2": "adaptive"},
 }
+# The variants with a single policy procedure per iteration (DCPU runs two).
+SINGLE_PROCEDURE = ("greedy", "psrl", "ofu", "local-only", "conservative-only")
 
 
 @dataclass
@@ -134,7 +140,10 @@ def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[Base
         }
         source += " with MBPO's settings"
     else:
-        variant = VARIANTS[spec.name]
+        variant = dict(VARIANTS[spec.name])
+        if spec.name in SINGLE_PROCEDURE:  # equal compute: the updates and rollouts of DCPU's two procedures
+            for key in ("gradient_steps", "rollout_batch_size"):
+                variant[key] = 2 * int(kwargs.get(key, _default(key)))
         if variant:
             source += f" with {variant}"
     if spec.name != "dcpu":
@@ -153,3 +162,8 @@ def dcpu_model(spec: str, env_id: str, budget: int, seed: int) -> tuple[DCPU, st
     if algo_class is not DCPU:
         raise ValueError(f"--algo {spec!r} is not a DCPU configuration: this benchmark reads DCPU's own state.")
     return DCPU("MlpPolicy", env_id, seed=seed, **kwargs), source
+
+
+def _default(name: str) -> Any:
+    """A DCPU constructor argument's default."""
+    return inspect.signature(DCPU.__init__).parameters[name].default

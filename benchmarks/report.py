@@ -29,6 +29,20 @@ def first_reaching(points: list[dict[str, float]], threshold: float) -> dict[str
     return next((p for p in points if p["return"] >= threshold), None)
 
 
+def monotonicity(points: list[dict[str, float]], threshold: float) -> tuple[float, float]:
+    """
+    The paper's monotonic improvement, per run: the largest drop between consecutive
+    evaluations after the first one at or above ``threshold`` (0 if none, NaN if never
+    reached), and the fraction of consecutive evaluations whose return drops.
+    """
+    returns = [p["return"] for p in points]
+    drops = [before - after for before, after in zip(returns, returns[1:])]
+    first = next((i for i, value in enumerate(returns) if value >= threshold), None)
+    after = drops[first:] if first is not None else []
+    largest = math.nan if first is None else max([0.0, *after])
+    return largest, (sum(d > 0 for d in drops) / len(drops) if drops else 0.0)
+
+
 def _median_range(values: list[float], fmt: str) -> str:
     finite = [v for v in values if math.isfinite(v)]
     median = float(np.median(values))
@@ -56,6 +70,9 @@ def summarize(result: dict[str, Any]) -> list[dict[str, Any]]:
             reached = [first_reaching(run["points"], threshold) for run in runs]
             row["steps_to_threshold"] = [math.inf if p is None else p["steps"] for p in reached]
             row["seconds_to_threshold"] = [math.inf if p is None else p["train_seconds"] for p in reached]
+            largest, fraction = zip(*(monotonicity(run["points"], threshold) for run in runs), strict=True)
+            row["largest_drop"] = [value for value in largest if not math.isnan(value)]
+            row["drop_fraction"] = list(fraction)
         rows.append(row)
     return rows
 
@@ -76,6 +93,8 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
     if threshold is not None and baseline is not None:
         header += ["steps / SAC's (medians)"]
     header += ["final return", "env steps / s"]
+    if threshold is not None:
+        header += [f"largest drop after ≥ {threshold:g}", "evaluations that drop"]
     lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
         cells = [f"`{row['label']}`", " ".join(map(str, row["seeds"])), str(row["budget"])]
@@ -85,6 +104,11 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
                 ours, theirs = (float(np.median(r["steps_to_threshold"])) for r in (row, baseline))
                 cells.append(f"{ours / theirs:.2f}" if math.isfinite(ours) and math.isfinite(theirs) and theirs > 0 else "–")
         cells += [_median_range(row["final_return"], "{:.0f}"), _median_range(row["steps_per_second"], "{:.1f}")]
+        if threshold is not None:
+            cells += [
+                _median_range(row["largest_drop"], "{:.0f}") if row["largest_drop"] else "–",
+                _median_range(row["drop_fraction"], "{:.2f}"),
+            ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
