@@ -19,13 +19,14 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
-from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
+from sb3_dcpu.config import EXPLORATION_MODES, validate_hyperparameters
+from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble, ModelType
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
 from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
-from sb3_dcpu.planning import DEFAULT_INIT_STD, SEARCH_SPACES, ModelPredictiveControl
+from sb3_dcpu.planning import DEFAULT_INIT_STD, ModelPredictiveControl
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
 from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
@@ -63,10 +64,6 @@ def _check_model_zip(path: pathlib.Path) -> None:
     missing = {"data", "policy.pth"} - names
     if missing:
         raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
-
-
-EXPLORATION_MODES = ("dcpu", "greedy", "psrl", "ofu")
-INNER_OPTIMIZERS = ("sac", "ppo", "bptt", "mpc")
 
 
 class DCPU(OffPolicyAlgorithm):
@@ -107,10 +104,19 @@ class DCPU(OffPolicyAlgorithm):
     :param action_noise: Optional action noise added during real data collection.
     :param replay_buffer_class: Real replay buffer class (``None``: SB3's ``ReplayBuffer``).
     :param replay_buffer_kwargs: Keyword arguments of the replay buffer.
+    :param optimize_memory_usage: SB3's memory-efficient replay buffer: only ``False``, since the
+        model fits need the stored next observations.
+    :param n_steps: SB3's n-step returns: only ``1``.
     :param ent_coef: Entropy coefficient of both procedures' soft objectives, with the SAC
         and the BPTT back ends (``"auto"`` to learn it, ``"auto_0.1"`` to learn it from 0.1, or
         a float; ``0`` gives BPTT the plain return of Algorithm 3).
+    :param target_update_interval: Gradient steps between target-critic updates: only ``1``
+        (SAC's default).
     :param target_entropy: Target entropy when learning it (``"auto"``: ``-dim(A)``).
+    :param use_sde: gSDE, not supported (the trust regions need Gaussian actors): only ``False``,
+        and ``sde_sample_freq=-1``, ``use_sde_at_warmup=False``.
+    :param sde_sample_freq: See ``use_sde``.
+    :param use_sde_at_warmup: See ``use_sde``.
     :param inner_optimizer: The model-free learner of each procedure: ``"sac"`` (off-policy,
         Dyna style, the default) or ``"ppo"`` (on-policy: ``rollout_length``-step imagined
         trajectories from real start states each iteration, PPO's clipped objective plus the
@@ -246,8 +252,14 @@ class DCPU(OffPolicyAlgorithm):
         action_noise: ActionNoise | None = None,
         replay_buffer_class: type[ReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
         ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
         target_entropy: str | float = "auto",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
         inner_optimizer: str = "sac",
         exploration: str = "dcpu",
         ofu_beta: float = 1.0,
@@ -301,6 +313,7 @@ class DCPU(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
+        validate_hyperparameters(locals())  # before any work: the env is not even made yet
         super().__init__(
             policy,
             env,
@@ -390,81 +403,14 @@ class DCPU(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------ validation
     def _validate_hyperparameters(self) -> None:
-        def check(name: str, ok: bool, allowed: str) -> None:
-            if not ok:
-                raise ValueError(f"{name}={getattr(self, name)!r} is invalid: it must be {allowed}.")
-
-        check("ensemble_size", isinstance(self.ensemble_size, int) and self.ensemble_size >= 1, "an int >= 1")
-        check(
-            "num_elites",
-            self.num_elites is None or (isinstance(self.num_elites, int) and 1 <= self.num_elites <= self.ensemble_size),
-            f"None or an int in [1, ensemble_size={self.ensemble_size}]",
-        )
-        check("model_type", self.model_type in MODEL_TYPES, f"one of {MODEL_TYPES}")
-        check("real_ratio", 0.0 <= self.real_ratio <= 1.0, "a float in [0, 1]")
-        check("eta2_alpha", self.eta2_alpha > 0, "> 0")
-        check("ofu_beta", self.ofu_beta > 0, "> 0")
-        check("inner_optimizer", self.inner_optimizer in INNER_OPTIMIZERS, f"one of {INNER_OPTIMIZERS}")
-        check("mpc_search_space", self.mpc_search_space in SEARCH_SPACES, f"one of {SEARCH_SPACES}")
-        check("ppo_clip_range", 0 < self.ppo_clip_range < 1, "a float in (0, 1)")
-        check("ppo_gae_lambda", 0 <= self.ppo_gae_lambda <= 1, "a float in [0, 1]")
-        for name in ("ppo_ent_coef", "ppo_vf_coef"):
-            check(name, getattr(self, name) >= 0, ">= 0")
-        for name in ("ppo_max_grad_norm", "bptt_max_grad_norm"):
-            check(name, getattr(self, name) > 0, "> 0")
-        check("mpc_init_std", self.mpc_init_std is None or self.mpc_init_std > 0, "None or > 0")
-        check(
-            "mpc_elites",
-            isinstance(self.mpc_elites, int) and 1 <= self.mpc_elites <= self.mpc_population,
-            f"an int in [1, mpc_population={self.mpc_population}]",
-        )
+        """Check how the hyperparameters fit together (each one alone is checked by ``validate_hyperparameters``)."""
         if self.exploration == "ofu" and self.inner_optimizer in ("bptt", "mpc"):
             raise ValueError(
                 f"exploration='ofu' needs a learner that optimizes the hallucinated controls, which "
                 f"inner_optimizer={self.inner_optimizer!r} does not: use inner_optimizer='sac' or 'ppo'."
             )
-        check(
-            "model_max_epochs",
-            self.model_max_epochs is None or (isinstance(self.model_max_epochs, int) and self.model_max_epochs >= 1),
-            "None or an int >= 1",
-        )
-        positive_ints = ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq", "model_patience")
-        backend_ints = ("bptt_horizon", "mpc_horizon", "mpc_population", "mpc_iterations", "mpc_plan_states")
-        for name in (*positive_ints, *backend_ints, "model_buffer_iterations", "max_divergences"):
-            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
-        for name in ("learning_starts", "buffer_size", "kl_backtracks"):
-            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 0, "an int >= 0")
-        check("model_holdout_ratio", 0.0 <= self.model_holdout_ratio < 1.0, "a float in [0, 1)")
-        for name in ("model_learning_rate", "dual_learning_rate"):
-            check(name, getattr(self, name) > 0, "> 0")
-        check("model_weight_decay", self.model_weight_decay >= 0, ">= 0")
-        check("gamma", 0.0 <= self.gamma <= 1.0, "a float in [0, 1]")
-        check("tau", 0.0 < self.tau <= 1.0, "a float in (0, 1]")
-        check(
-            "model_hidden_sizes",
-            all(isinstance(w, int) and w >= 1 for w in self.model_hidden_sizes),
-            "a sequence of ints >= 1",
-        )
-        check("gradient_steps", isinstance(self.gradient_steps, int) and self.gradient_steps >= -1, "an int >= -1")
-        length = self.rollout_length
-        if isinstance(length, int):
-            check("rollout_length", length >= 1, "an int >= 1 or (start_step, end_step, min_length, max_length)")
-        else:
-            check(
-                "rollout_length",
-                isinstance(length, tuple | list)
-                and len(length) == 4
-                and all(isinstance(v, int) for v in length)
-                and length[0] <= length[1]
-                and 1 <= length[2]
-                and 1 <= length[3],
-                "an int >= 1 or (start_step, end_step, min_length, max_length) with start_step <= end_step and lengths >= 1",
-            )
-            self.rollout_length = tuple(length)  # type: ignore[assignment]
-        if self.termination_fn not in ("auto", None) and not callable(self.termination_fn):
-            raise ValueError(f"termination_fn={self.termination_fn!r} must be 'auto', None or a callable.")
-        if self.reward_fn is not None and not callable(self.reward_fn):
-            raise ValueError(f"reward_fn={self.reward_fn!r} must be None or a callable (obs, action, next_obs) -> reward.")
+        if not isinstance(self.rollout_length, int):
+            self.rollout_length = tuple(self.rollout_length)  # type: ignore[assignment]
         self._resolve_update_structure()
         # Builds (and so validates) the trust regions once; _setup_model builds the ones used.
         make_trust_region(self.eta1, "eta1", self.eta2_alpha)
