@@ -11,11 +11,14 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
+from stable_baselines3.common.save_util import json_to_data, recursive_getattr
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
@@ -28,7 +31,7 @@ from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
 from sb3_dcpu.planning import DEFAULT_INIT_STD, ModelPredictiveControl
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
-from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
+from sb3_dcpu.reliability import Snapshot, VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
     ModelBuffer,
     ModelStepper,
@@ -45,8 +48,11 @@ SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
 Learner = ConstrainedSAC | ConstrainedPPO | ConstrainedBPTT | ConstrainedDistillation
 
 
-def _check_model_zip(path: pathlib.Path) -> None:
-    """Raise a ``ValueError`` naming the file if it is not a complete SB3 model zip."""
+def _read_model_zip(path: pathlib.Path, custom_objects: dict[str, Any] | None) -> dict[str, Any]:
+    """
+    The hyperparameters stored in ``path`` (its ``data`` member), after checking that it is a
+    complete SB3 model zip; a ``ValueError`` naming the file otherwise.
+    """
     if not path.exists() and path.with_suffix(".zip").exists():
         path = path.with_suffix(".zip")  # SB3 appends the suffix too
     if not path.exists():
@@ -55,15 +61,37 @@ def _check_model_zip(path: pathlib.Path) -> None:
         with zipfile.ZipFile(path) as archive:
             broken = archive.testzip()
             names = set(archive.namelist())
+            missing = {"data", "policy.pth"} - names
+            if broken is None and not missing:
+                broken = next((name for name in sorted(names) if name.endswith(".pth") and _torch_file_broken(archive, name)), None)
+                text = archive.read("data")
     except (zipfile.BadZipFile, OSError, EOFError) as error:
         raise ValueError(
             f"{path} is not a readable zip file ({error}): it is truncated or corrupted. Load another copy."
         ) from error
     if broken is not None:
-        raise ValueError(f"{path} is corrupted (member {broken!r} fails its checksum). Load another copy.")
-    missing = {"data", "policy.pth"} - names
+        raise ValueError(
+            f"{path} is corrupted: its member {broken!r} is truncated or fails its checksum (a save cut short?). "
+            "Load another copy, for example an older checkpoint."
+        )
     if missing:
         raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
+    try:
+        return json_to_data(text.decode(), custom_objects)
+    except ValueError as error:  # json's JSONDecodeError and UnicodeDecodeError are ValueErrors
+        raise ValueError(
+            f"{path} is corrupted: its 'data' member (the hyperparameters) is not valid JSON ({error}), a save cut "
+            "short? Load another copy, for example an older checkpoint."
+        ) from error
+
+
+def _torch_file_broken(archive: zipfile.ZipFile, name: str) -> bool:
+    """Whether member ``name`` is not a complete torch file (``torch.save`` writes a zip: a truncated one has no end)."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(archive.read(name))) as member:
+            return member.testzip() is not None
+    except zipfile.BadZipFile:
+        return True
 
 
 class DCPU(OffPolicyAlgorithm):
@@ -391,7 +419,9 @@ class DCPU(OffPolicyAlgorithm):
         self.rollout_disagreement: float | None = None
         self._last_model_fit_step: int | None = None
         self.divergences = 0
-        self._consecutive_divergences = 0
+        # Divergences in a row of each part (the model fit, each policy procedure): one part's
+        # success must not hide another that never updates.
+        self._divergence_streaks: dict[str, int] = {}
         # Seconds spent in each part of the iterations so far (model_fit, <procedure>_rollouts, <procedure>_updates, ...).
         self.timings: dict[str, float] = {}
         self.planner_steps = 0  # env steps acted by the mpc planner
@@ -455,10 +485,11 @@ class DCPU(OffPolicyAlgorithm):
         return self.exploration != "dcpu" or self.conservative_update
 
     @staticmethod
-    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+    def _wrap_env(env: GymEnv | str, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
         # Every env given to DCPU (construction, set_env, load) passes here first, before SB3's
         # own checks and before any model is built: reject unsupported spaces with a clear error.
-        vec_env = OffPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper)
+        # An env id, as the constructor takes (SB3's load and set_env would not).
+        vec_env = OffPolicyAlgorithm._wrap_env(maybe_make_env(env, verbose), verbose, monitor_wrapper)  # type: ignore[arg-type]
         DCPU._check_spaces(vec_env.observation_space, vec_env.action_space)
         if not is_vecenv_wrapped(vec_env, VecCheckFinite):
             vec_env = VecCheckFinite(vec_env)
@@ -641,7 +672,8 @@ class DCPU(OffPolicyAlgorithm):
             "dynamics",
             "dynamics.optimizer",
         ]
-        variables: list[str] = []
+        # The ensemble's integer state is kept out of its state dict (SB3 assumes floats there).
+        variables: list[str] = ["dynamics.elite_indices", "dynamics.fitted"]
         if self.inner_optimizer in ("ppo", "bptt"):
             state_dicts += ["policy.value.optimizer", "policy.value_q.optimizer"]
         for name in ("local_learner", "conservative_learner"):
@@ -756,9 +788,12 @@ class DCPU(OffPolicyAlgorithm):
         force_reset: bool = True,
         **kwargs: Any,
     ) -> SelfDCPU:
-        """SB3's ``load``, after checking that ``path`` is a complete model zip."""
+        """
+        SB3's ``load``, after checking that ``path`` is a complete model zip and that its
+        hyperparameters (with ``kwargs`` overriding them) are valid, before any network is built.
+        """
         if isinstance(path, str | pathlib.Path):
-            _check_model_zip(pathlib.Path(path))
+            validate_hyperparameters({**_read_model_zip(pathlib.Path(path), custom_objects), **kwargs})
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def save(
@@ -772,6 +807,27 @@ class DCPU(OffPolicyAlgorithm):
             super().save(path, exclude, include)
         else:
             atomic_write(with_suffix(path, ".zip"), lambda tmp: super(DCPU, self).save(tmp, exclude, include))
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | dict[str, dict],
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """
+        SB3's ``set_parameters``, all or nothing: if any of the parameters does not fit (a missing
+        or unknown name, a shape), every network and optimizer is left as it was.
+
+        As with SB3's SAC, the parameters are the state dicts of the networks and optimizers: the
+        learned entropy coefficients (``log_ent_coef``) and dual variables (``log_lambda``) are not
+        among them; ``save`` and ``load`` keep them (as ``pytorch_variables``).
+        """
+        snapshot = Snapshot([recursive_getattr(self, name) for name in self._get_torch_save_params()[0]])
+        try:
+            super().set_parameters(load_path_or_dict, exact_match, device)
+        except (RuntimeError, ValueError, KeyError) as error:
+            snapshot.restore()
+            raise ValueError(f"The parameters do not fit this model ({error}); nothing was changed.") from error
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """SB3's ``save_replay_buffer``, written to a temporary file and renamed into place (atomic)."""
@@ -793,12 +849,14 @@ class DCPU(OffPolicyAlgorithm):
             raise ValueError(f"{path} is not a readable replay buffer ({error!r}); the current buffer is kept.") from error
         loaded = self.replay_buffer
         problems = []
-        if loaded.obs_shape != current.obs_shape:
-            problems.append(f"observation shape {loaded.obs_shape} != {current.obs_shape}")
-        if loaded.action_dim != current.action_dim:
-            problems.append(f"action size {loaded.action_dim} != {current.action_dim}")
-        if loaded.n_envs != current.n_envs:
-            problems.append(f"n_envs {loaded.n_envs} != {current.n_envs}")
+        # Against the model's spaces, not the current buffer: SB3 allows model.replay_buffer = None.
+        obs_shape, action_dim = get_obs_shape(self.observation_space), get_action_dim(self.action_space)
+        if loaded.obs_shape != obs_shape:
+            problems.append(f"observation shape {loaded.obs_shape} != {obs_shape}")
+        if loaded.action_dim != action_dim:
+            problems.append(f"action size {loaded.action_dim} != {action_dim}")
+        if loaded.n_envs != self.n_envs:
+            problems.append(f"n_envs {loaded.n_envs} != {self.n_envs}")
         if problems:
             self.replay_buffer = current
             raise ValueError(
@@ -919,16 +977,16 @@ class DCPU(OffPolicyAlgorithm):
     def _record_divergence(self, part: str, diverged: bool) -> None:
         """Count divergences (the part already restored its last good weights); raise if they persist."""
         if not diverged:
-            self._consecutive_divergences = 0
+            self._divergence_streaks[part] = 0
             return
+        streak = self._divergence_streaks[part] = self._divergence_streaks.get(part, 0) + 1
         self.divergences += 1
-        self._consecutive_divergences += 1
         self.logger.record("train/divergences", self.divergences)
         if self.verbose >= 1:
             print(f"DCPU: a non-finite loss in {part} at step {self.num_timesteps}; restored its last good weights.")
-        if self._consecutive_divergences >= self.max_divergences:
+        if streak >= self.max_divergences:
             raise RuntimeError(
-                f"DCPU diverged {self._consecutive_divergences} times in a row (last: {part}, at step {self.num_timesteps}); "
+                f"DCPU diverged {streak} times in a row in {part} (last at step {self.num_timesteps}); "
                 "the weights are the last good ones, so the model can be saved. Check the data for NaN/inf and lower "
                 "learning_rate or model_learning_rate, or raise max_divergences."
             )

@@ -3,7 +3,8 @@
 import copy
 import os
 import pathlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -94,6 +95,23 @@ class Snapshot:
                     obj.copy_(state)
                 else:
                     obj.load_state_dict(state)
+
+
+@contextmanager
+def frozen(module: th.nn.Module) -> Iterator[None]:
+    """
+    ``module``'s parameters get no gradients inside the block (it is a constant of the loss);
+    their ``requires_grad`` flags come back on leaving it, even through an exception or a Ctrl-C.
+
+    :param module: The network to freeze.
+    """
+    flags = [param.requires_grad for param in module.parameters()]
+    module.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for param, flag in zip(module.parameters(), flags, strict=True):
+            param.requires_grad_(flag)
 
 
 def all_finite(*tensors: th.Tensor) -> bool:

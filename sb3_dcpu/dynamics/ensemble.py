@@ -34,8 +34,10 @@ class DynamicsEnsemble(nn.Module):
 
     Each member predicts the normalized target ``(s' - s, r)`` (``r`` only when
     ``learn_reward``) from the normalized input ``(s, a)``. Input and target normalizers,
-    the observation range seen in real data, the elite members and the fitted flag are
-    registered buffers, so ``state_dict()`` holds everything needed to predict.
+    the observation range seen in real data and the calibration are registered buffers, so
+    ``state_dict()`` holds every float needed to predict; the integer state (the elite members
+    and the fitted flag) is in non-persistent buffers, which ``DCPU`` saves as variables (SB3
+    assumes the state dicts of ``get_parameters()`` hold floats).
 
     :param obs_dim: Observation size.
     :param action_dim: Action size.
@@ -99,8 +101,8 @@ class DynamicsEnsemble(nn.Module):
         self.register_buffer("target_std", th.ones(self.out_dim))
         self.register_buffer("obs_low", th.full((obs_dim,), -math.inf))
         self.register_buffer("obs_high", th.full((obs_dim,), math.inf))
-        self.register_buffer("elite_indices", th.arange(num_elites))
-        self.register_buffer("fitted", th.zeros((), dtype=th.bool))
+        self.register_buffer("elite_indices", th.arange(num_elites), persistent=False)
+        self.register_buffer("fitted", th.zeros((), dtype=th.bool), persistent=False)
         # Per-output temperature of the predictive std, fitted by ``calibrate`` (1: uncalibrated).
         self.register_buffer("calibration_scale", th.ones(self.out_dim))
         self.optimizer = th.optim.Adam(self.parameters(), lr=learning_rate, weight_decay=weight_decay, fused=True)

@@ -11,7 +11,7 @@ from torch.nn import functional as F
 from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.inner.base import EntropyRegularized
 from sb3_dcpu.policies import ValueNetwork
-from sb3_dcpu.reliability import Snapshot, all_finite
+from sb3_dcpu.reliability import Snapshot, all_finite, frozen
 from sb3_dcpu.rollouts import ModelStepper
 from sb3_dcpu.trust_regions import TrustRegion
 
@@ -128,9 +128,8 @@ class ConstrainedBPTT(EntropyRegularized):
         returns, actor_losses, value_losses, grad_norms, ent_coefs = [], [], [], [], []
         try:
             for _ in range(gradient_steps):
-                self.value_net.requires_grad_(False)
-                ret, kl, states, targets, log_probs = self.objective(stepper, sample_start())
-                self.value_net.requires_grad_(True)
+                with frozen(self.value_net):
+                    ret, kl, states, targets, log_probs = self.objective(stepper, sample_start())
                 loss = -ret + self.trust_region.penalty(kl)
                 if not all_finite(loss):
                     snapshot.restore()

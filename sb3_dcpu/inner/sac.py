@@ -7,14 +7,14 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
-from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from stable_baselines3.sac.policies import Actor
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.inner.base import EntropyRegularized
 from sb3_dcpu.policies import EnsembleCritic
-from sb3_dcpu.reliability import Snapshot, all_finite
+from sb3_dcpu.reliability import Snapshot, all_finite, frozen
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -59,6 +59,9 @@ class ConstrainedSAC(EntropyRegularized):
         self.critic_target = critic_target
         self.gamma = gamma
         self.tau = tau
+        # BatchNorm running statistics are no parameters: copied to the target at each update, as SAC does.
+        self.batch_norm_stats = get_parameters_by_name(critic, ["running_"])
+        self.batch_norm_stats_target = get_parameters_by_name(critic_target, ["running_"])
 
     @property
     def optimizers(self) -> list[th.optim.Optimizer]:
@@ -111,9 +114,8 @@ class ConstrainedSAC(EntropyRegularized):
             critic_losses.append(critic_loss.detach())
 
             # The critic is a constant of the actor loss: no gradients for its weights.
-            self.critic.requires_grad_(False)
-            min_q_pi = self.critic(batch.observations, actions_pi).min(dim=0).values
-            self.critic.requires_grad_(True)
+            with frozen(self.critic):
+                min_q_pi = self.critic(batch.observations, actions_pi).min(dim=0).values
             kl = diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean()
             actor_loss = (ent_coef * log_prob - min_q_pi).mean() + self.trust_region.penalty(kl)
             if not all_finite(actor_loss):
@@ -126,6 +128,7 @@ class ConstrainedSAC(EntropyRegularized):
             self.trust_region.update_dual(kl)
 
             polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
 
         if diverged:
             snapshot.restore()
