@@ -1,0 +1,259 @@
+"""Every hyperparameter is checked, at construction before any work and on ``load`` before any network."""
+
+import json
+import math
+import zipfile
+
+import numpy as np
+import pytest
+from stable_baselines3.common.noise import NormalActionNoise
+
+from sb3_dcpu import DCPU
+from sb3_dcpu.config import RULES, UnsupportedHyperparameter
+
+ENV_ID = "Pendulum-v1"
+INF, NAN = math.inf, math.nan
+
+# (parameter, bad value): the values the issue found not rejected clearly first, then at least one per parameter.
+BAD_VALUES = [
+    ("eta1", INF),
+    ("learning_rate", INF),
+    ("ent_coef", NAN),
+    ("target_entropy", NAN),
+    ("dual_learning_rate", INF),
+    ("model_learning_rate", INF),
+    ("model_weight_decay", INF),
+    ("eta2_alpha", INF),
+    ("ent_coef", -1),
+    ("ent_coef", "auto_-1"),
+    ("buffer_size", 0),
+    ("train_freq", 0),
+    ("local_update", "no"),
+    ("real_ratio", "0.5"),
+    ("ensemble_size", True),
+    ("ensemble_size", -3),
+    ("ensemble_size", 2.5),
+    ("model_hidden_sizes", [-5, 0]),
+    ("rollout_length", -4),
+    ("num_elites", 99),
+    ("real_ratio", 7),
+    ("batch_size", 0),
+    ("gamma", -1),
+    ("exploration", "bogus"),
+    ("policy", "CnnPolicy"),
+    ("policy", dict),
+    ("env", 3),
+    ("learning_rate", 0.0),
+    ("learning_rate", NAN),
+    ("learning_rate", "1e-3"),
+    ("buffer_size", 1.5e6),
+    ("learning_starts", -1),
+    ("learning_starts", None),
+    ("batch_size", 32.0),
+    ("tau", -0.1),
+    ("tau", 1.5),
+    ("tau", NAN),
+    ("gamma", 1.01),
+    ("gamma", NAN),
+    ("train_freq", (0, "step")),
+    ("train_freq", (1, "epoch")),
+    ("train_freq", 2.5),
+    ("gradient_steps", -2),
+    ("gradient_steps", 1.0),
+    ("action_noise", 0.1),
+    ("replay_buffer_class", dict),
+    ("replay_buffer_kwargs", [("handle_timeout_termination", False)]),
+    ("optimize_memory_usage", True),
+    ("optimize_memory_usage", "False"),
+    ("n_steps", 3),
+    ("ent_coef", INF),
+    ("ent_coef", "automatic"),
+    ("ent_coef", "auto_nan"),
+    ("target_update_interval", 2),
+    ("target_entropy", INF),
+    ("target_entropy", "-1"),
+    ("use_sde", True),
+    ("sde_sample_freq", 4),
+    ("use_sde_at_warmup", True),
+    ("inner_optimizer", "trpo"),
+    ("inner_optimizer", None),
+    ("exploration", "DCPU"),
+    ("ofu_beta", 0.0),
+    ("ofu_beta", INF),
+    ("local_update", 1),
+    ("conservative_update", "yes"),
+    ("eta1", -0.5),
+    ("eta1", "lin_inf_0.1"),
+    ("eta1", True),
+    ("eta2", NAN),
+    ("eta2", "strict"),
+    ("eta2", [0.1]),
+    ("eta2_alpha", 0.0),
+    ("dual_learning_rate", -1e-3),
+    ("kl_backtracks", -1),
+    ("kl_backtracks", 2.0),
+    ("ensemble_size", 0),
+    ("num_elites", 0),
+    ("num_elites", 2.0),
+    ("model_hidden_sizes", 200),
+    ("model_hidden_sizes", (200, 0)),
+    ("model_type", "gp"),
+    ("model_learning_rate", 0.0),
+    ("model_weight_decay", -1e-4),
+    ("model_batch_size", 0),
+    ("model_max_epochs", 0),
+    ("model_max_epochs", 2.5),
+    ("model_patience", 0),
+    ("model_holdout_ratio", 1.0),
+    ("model_holdout_ratio", -0.1),
+    ("model_bootstrap", "True"),
+    ("calibrate", 0),
+    ("model_train_freq", 0),
+    ("rollout_batch_size", 0),
+    ("rollout_length", (10, 5, 1, 3)),
+    ("rollout_length", (0, 10, 1)),
+    ("rollout_length", 1.5),
+    ("model_buffer_iterations", 0),
+    ("real_ratio", -0.1),
+    ("real_ratio", NAN),
+    ("ppo_clip_range", 0.0),
+    ("ppo_clip_range", 1.0),
+    ("ppo_gae_lambda", 1.5),
+    ("ppo_ent_coef", -0.01),
+    ("ppo_vf_coef", INF),
+    ("ppo_max_grad_norm", 0.0),
+    ("bptt_horizon", 0),
+    ("bptt_max_grad_norm", -1.0),
+    ("mpc_horizon", 0),
+    ("mpc_population", 0),
+    ("mpc_elites", 0),
+    ("mpc_elites", 200),
+    ("mpc_iterations", 0),
+    ("mpc_init_std", 0.0),
+    ("mpc_init_std", INF),
+    ("mpc_search_space", "weights"),
+    ("mpc_plan_states", 0),
+    ("mpc_act_with_planner", "no"),
+    ("max_divergences", 0),
+    ("max_divergences", INF),
+    ("reward_fn", "pendulum"),
+    ("termination_fn", "hopper"),
+    ("stats_window_size", 0),
+    ("tensorboard_log", 1),
+    ("policy_kwargs", "net_arch=[64]"),
+    ("verbose", -1),
+    ("verbose", "2"),
+    ("seed", 1.5),
+    ("seed", "0"),
+    ("device", "gpu"),
+    ("device", 0.5),
+    ("_init_setup_model", "no"),
+]
+
+
+def test_every_parameter_has_a_rule_and_a_bad_value():
+    import inspect
+
+    parameters = set(inspect.signature(DCPU.__init__).parameters) - {"self"}
+    assert parameters == set(RULES)
+    assert set(RULES) == {name for name, _ in BAD_VALUES}
+    assert len(BAD_VALUES) >= 102
+
+
+@pytest.mark.parametrize("name, value", BAD_VALUES)
+def test_a_bad_value_is_a_value_error_before_any_work(name, value):
+    # An env id that does not exist: the error is the parameter's, raised before the env is made.
+    params = {"policy": "MlpPolicy", "env": "NoSuchEnv-v0", name: value}
+    with pytest.raises(ValueError, match="is invalid: it must be") as error:
+        DCPU(**params)
+    assert str(error.value).startswith(f"{name}={value!r} is invalid")
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("tau", 0.0),
+        ("ent_coef", "auto_0.1"),
+        ("ent_coef", 0),
+        ("train_freq", (1, "episode")),
+        ("batch_size", np.int64(32)),
+        ("learning_rate", lambda progress: 1e-3 * progress),
+        ("eta1", "lin_0.2_0.05"),
+        ("action_noise", NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))),
+        ("optimize_memory_usage", False),
+        ("n_steps", 1),
+        ("target_update_interval", 1),
+        ("use_sde", False),
+        ("sde_sample_freq", -1),
+        ("use_sde_at_warmup", False),
+        ("device", "cpu"),
+    ],
+)
+def test_good_values_are_accepted(tiny_kwargs, name, value):
+    model = DCPU("MlpPolicy", ENV_ID, **{**tiny_kwargs, name: value})
+    model.learn(60)
+
+
+@pytest.mark.parametrize("name, value", [("use_sde", True), ("optimize_memory_usage", True), ("target_update_interval", 2)])
+def test_sac_features_dcpu_lacks_say_why(name, value):
+    with pytest.raises(UnsupportedHyperparameter, match="its SAC default"):
+        DCPU("MlpPolicy", ENV_ID, **{name: value})
+
+
+def _rewrite_member(source, target, member, transform):
+    """Copy the zip ``source`` to ``target`` with ``member``'s bytes passed through ``transform``."""
+    with zipfile.ZipFile(source) as original, zipfile.ZipFile(target, "w") as copy:
+        for item in original.infolist():
+            content = original.read(item.filename)
+            copy.writestr(item, transform(content) if item.filename == member else content)
+
+
+@pytest.fixture
+def saved_model(tiny_kwargs, tmp_path):
+    DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs).save(tmp_path / "model")
+    return tmp_path / "model.zip"
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("ensemble_size", -3),
+        ("ensemble_size", 2.5),
+        ("model_hidden_sizes", [-5, 0]),
+        ("rollout_length", -4),
+        ("num_elites", 99),
+        ("real_ratio", 7),
+        ("batch_size", 0),
+        ("gamma", -1),
+        ("exploration", "bogus"),
+        ("learning_rate", INF),
+    ],
+)
+def test_load_validates_the_stored_hyperparameters_before_building_networks(saved_model, monkeypatch, name, value):
+    edited = saved_model.with_name("edited.zip")
+
+    def edit(data: bytes) -> bytes:
+        return json.dumps({**json.loads(data), name: value}).encode()
+
+    _rewrite_member(saved_model, edited, "data", edit)
+
+    def no_networks(self):
+        raise AssertionError("networks built before the hyperparameters were checked")
+
+    monkeypatch.setattr(DCPU, "_setup_model", no_networks)
+    with pytest.raises(ValueError, match=f"{name}="):
+        DCPU.load(edited)
+
+
+@pytest.mark.parametrize("member, match", [("policy.pth", "'policy.pth' is truncated"), ("data", "'data' member")])
+def test_a_half_written_member_of_a_valid_zip_is_a_clear_error(saved_model, member, match):
+    broken = saved_model.with_name("broken.zip")
+    _rewrite_member(saved_model, broken, member, lambda content: content[: len(content) // 2])
+    with pytest.raises(ValueError, match=match) as error:
+        DCPU.load(broken)
+    assert str(broken) in str(error.value) and "Load another copy" in str(error.value)
+
+
+def test_load_kwargs_are_validated_too(saved_model):
+    with pytest.raises(ValueError, match="learning_starts=-5"):
+        DCPU.load(saved_model, learning_starts=-5)
