@@ -1,11 +1,13 @@
 """Faults survived and bad input rejected: kill and resume, Ctrl-C, divergence, NaN input, bad files."""
 
 import os
+import pathlib
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -16,6 +18,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dcpu import DCPU
 from sb3_dcpu.checkpoints import latest_checkpoint, resume
+from sb3_dcpu.reliability import VecCheckFinite
 
 ENV_ID = "Pendulum-v1"
 OBS = np.random.default_rng(0).uniform(-1, 1, size=(8, 3)).astype(np.float32)
@@ -66,12 +69,12 @@ def test_kill_and_resume_loses_nothing(tmp_path):
     process.wait()
     assert process.returncode == -signal.SIGKILL
 
-    # Atomic writes: no temporary file is left and every checkpoint is complete.
-    assert not [p for p in (tmp_path / "ckpt").iterdir() if p.name.startswith(".")]
     model_path, buffer_path = latest_checkpoint(tmp_path / "ckpt")
     steps = int(model_path.stem.split("_")[-2])
     checkpoint = DCPU.load(model_path)
     resumed = resume(tmp_path / "ckpt", env=make_vec_env(ENV_ID, seed=1))
+    # Atomic writes: a save the kill cut short left at most a temporary file, which resume removed.
+    assert not [p for p in (tmp_path / "ckpt").iterdir() if p.name.startswith(".")]
     assert resumed.num_timesteps == steps
     # Every real transition the checkpoint held: SB3 calls the callback before it stores the
     # step's own transition, so a checkpoint at N steps holds N - 1.
@@ -239,3 +242,163 @@ def test_predict_with_a_wrong_observation_shape_raises(tiny_kwargs):
     model = DCPU("MlpPolicy", ENV_ID, **tiny_kwargs)
     with pytest.raises(ValueError, match="Unexpected observation shape"):
         model.predict(np.zeros(5, dtype=np.float32))
+
+
+def test_resume_falls_back_to_the_newest_complete_checkpoint(tiny_kwargs, tmp_path):
+    """A kill between the zip and its replay buffer, as CheckpointCallback writes them, and its temporary file."""
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
+    model.learn(100)
+    model.save(tmp_path / "rl_model_100_steps")
+    model.save_replay_buffer(tmp_path / "rl_model_replay_buffer_100_steps")
+    model.learn(100, reset_num_timesteps=False)
+    model.save(tmp_path / "rl_model_200_steps")
+    dead_pid = 2**31 - 1  # above any pid_max: no such process
+    stale = tmp_path / f".rl_model_replay_buffer_200_steps.tmp{dead_pid}.pkl"
+    stale.write_bytes(b"half a buffer")
+    writing = tmp_path / f".rl_model_300_steps.tmp{os.getpid()}.zip"  # a live process's save in progress
+    writing.write_bytes(b"")
+    with pytest.warns(UserWarning, match="rl_model_200_steps.zip has no replay buffer"):
+        resumed = resume(tmp_path, env=ENV_ID)
+    assert resumed.num_timesteps == 100 and resumed.replay_buffer.pos == 100
+    assert not stale.exists() and writing.exists()
+
+
+def test_the_next_save_removes_stale_temporaries(tmp_path):
+    stale = tmp_path / ".model.tmp2147483647.zip"
+    stale.write_bytes(b"half a model")
+    DCPU("MlpPolicy", ENV_ID, learning_starts=10).save(tmp_path / "other")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.zip"]
+
+
+def test_the_readme_resume_snippet_runs_as_written(tiny_kwargs, tmp_path, monkeypatch):
+    """The README's Reliability snippet, with its budgets scaled down and tiny networks (the only edits)."""
+    readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+    snippet = next(block for block in readme.split("```python")[1:] if "resume(" in block).split("```")[0]
+    edits = {'seed=0)': "seed=0, **TINY)", "20_000": "300", "CheckpointCallback(1_000,": "CheckpointCallback(100,"}
+    for old, new in edits.items():
+        assert old in snippet, f"the README's snippet changed: {old!r} not found"
+        snippet = snippet.replace(old, new)
+    monkeypatch.chdir(tmp_path)
+    namespace = {"TINY": tiny_kwargs}
+    exec(textwrap.dedent(snippet), namespace)
+    assert namespace["model"].num_timesteps == 300
+
+
+def test_a_policy_that_never_updates_is_caught_whatever_the_model_fit_does(tiny_kwargs):
+    # Every policy batch has a NaN reward, while the model fits (every iteration) succeed.
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, max_divergences=3, **{**tiny_kwargs, "model_train_freq": 25})
+    original = model._batch_sampler
+
+    def poisoned_sampler(buffer, batch_size):
+        sample = original(buffer, batch_size)
+
+        def poisoned():
+            batch = sample()
+            return batch._replace(rewards=batch.rewards * np.nan)
+
+        return poisoned
+
+    model._batch_sampler = poisoned_sampler
+    with pytest.raises(RuntimeError, match="3 times in a row in the local policy update"):
+        model.learn(500)
+    assert model.num_timesteps < 200
+    assert _all_finite(model)
+
+
+@pytest.mark.parametrize("inner_optimizer, frozen_net", [("sac", "critic"), ("sac", "critic_q"), ("bptt", "value")])
+def test_ctrl_c_while_a_network_is_frozen_restores_it(tiny_kwargs, inner_optimizer, frozen_net):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, inner_optimizer=inner_optimizer, **tiny_kwargs)
+    net = getattr(model.policy, frozen_net)
+    forward = net.forward
+
+    def interrupted_while_frozen(*args, **kwargs):
+        if not any(p.requires_grad for p in net.parameters()):
+            raise KeyboardInterrupt
+        return forward(*args, **kwargs)
+
+    net.forward = interrupted_while_frozen
+    with pytest.raises(KeyboardInterrupt):
+        model.learn(100)
+    assert all(p.requires_grad for p in net.parameters())
+    del net.forward
+    model.learn(100, reset_num_timesteps=False)
+
+
+def test_set_parameters_with_a_mismatched_file_changes_nothing(tiny_kwargs, tmp_path):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
+    other = DCPU("MlpPolicy", ENV_ID, seed=1, **{**tiny_kwargs, "model_hidden_sizes": (16,)})
+    other.save(tmp_path / "other")  # its policy fits this model, its dynamics model does not
+    before = {name: {k: v.clone() for k, v in state.items() if isinstance(v, th.Tensor)} for name, state in
+              model.get_parameters().items()}
+    with pytest.raises(ValueError, match="nothing was changed"):
+        model.set_parameters(str(tmp_path / "other.zip"))
+    after = model.get_parameters()
+    for name, state in before.items():
+        for key, value in state.items():
+            th.testing.assert_close(after[name][key], value, msg=f"{name}/{key}")
+
+
+def test_parameters_are_float_state_and_the_integer_state_round_trips(tiny_kwargs, tmp_path):
+    """SB3's test_save_load randomizes every tensor of get_parameters() but the optimizers'."""
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **{**tiny_kwargs, "ensemble_size": 5, "num_elites": 2})
+    model.learn(100)
+    for name, state in model.get_parameters().items():
+        if "optim" not in name:
+            assert all(value.is_floating_point() for value in state.values()), name
+    model.save(tmp_path / "m")
+    loaded = DCPU.load(tmp_path / "m")
+    assert th.equal(loaded.dynamics.elite_indices, model.dynamics.elite_indices)
+    assert loaded.dynamics.elite_indices.dtype == th.int64 and bool(loaded.dynamics.fitted)
+
+
+def test_load_replay_buffer_after_it_was_dropped(tiny_kwargs, tmp_path):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
+    model.learn(60)
+    model.save_replay_buffer(tmp_path / "buffer")
+    stored = model.replay_buffer.pos
+    model.replay_buffer = None  # SB3 supports freeing it
+    model.load_replay_buffer(tmp_path / "buffer.pkl")
+    assert model.replay_buffer.pos == stored > 0
+
+
+def test_target_critics_copy_batch_norm_statistics(tiny_kwargs):
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+    class BatchNormExtractor(BaseFeaturesExtractor):
+        def __init__(self, observation_space):
+            super().__init__(observation_space, features_dim=observation_space.shape[0])
+            self.batch_norm = th.nn.BatchNorm1d(self.features_dim)
+
+        def forward(self, obs):
+            return self.batch_norm(obs)
+
+    policy_kwargs = dict(net_arch=[32], features_extractor_class=BatchNormExtractor)
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, tau=0.0, **{**tiny_kwargs, "policy_kwargs": policy_kwargs})
+    model.learn(100)
+    for critic, target in ((model.policy.critic, model.policy.critic_target), (model.policy.critic_q, model.policy.critic_q_target)):
+        running_mean = critic.features_extractor.batch_norm.running_mean
+        assert not th.equal(running_mean, th.zeros_like(running_mean))
+        th.testing.assert_close(target.features_extractor.batch_norm.running_mean, running_mean)
+
+
+class _Scaled(gym.ObservationWrapper):
+    def __init__(self, env, scale):
+        super().__init__(env)
+        self.scale = scale
+
+    def observation(self, obs):
+        return obs * self.scale
+
+
+@pytest.mark.parametrize("scale, warned", [(1.0, False), (100.0, True)])
+def test_observations_far_outside_the_box_warn_once(scale, warned):
+    env = VecCheckFinite(make_vec_env(ENV_ID, n_envs=2, seed=0, wrapper_class=_Scaled, wrapper_kwargs=dict(scale=scale)))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env.reset()
+        for _ in range(5):
+            env.step(np.zeros((2, 1), dtype=np.float32))
+    messages = [str(w.message) for w in caught if "far outside its observation space" in str(w.message)]
+    assert len(messages) == (1 if warned else 0)
+    if warned:
+        assert "at reset, env index 0" in messages[0] and "the bounds are [-1, 1]" in messages[0]
