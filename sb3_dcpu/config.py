@@ -29,8 +29,8 @@ EXPLORATION_MODES = ("dcpu", "greedy", "psrl", "ofu")
 INNER_OPTIMIZERS = ("sac", "ppo", "bptt", "mpc")
 
 
-class UnsupportedHyperparameter(ValueError):
-    """A value of one of SAC's hyperparameters that DCPU accepts only at its SAC default."""
+class Unsupported(ValueError):
+    """What SAC supports and DCPU does not: a value of SAC's hyperparameters (gSDE, ...), a policy, a space."""
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def either(*rules: Rule) -> Rule:
 def sac_default(default: Any, why: str) -> Rule:
     """One of SAC's hyperparameters that DCPU accepts only at SAC's default value."""
     return Rule(
-        lambda v: v == default and type(v) is type(default), f"{default!r}, its SAC default ({why})", UnsupportedHyperparameter
+        lambda v: v == default and type(v) is type(default), f"{default!r}, its SAC default ({why})", Unsupported
     )
 
 
@@ -166,6 +166,7 @@ RULES: dict[str, Rule] = {
     "policy": Rule(
         lambda v: v == "MlpPolicy" or (isinstance(v, type) and issubclass(v, DCPUPolicy)),
         "'MlpPolicy' or a DCPUPolicy subclass",
+        Unsupported,
     ),
     "env": Rule(lambda v: v is None or isinstance(v, str | gym.Env | VecEnv), "a Gymnasium env, a VecEnv or an env id"),
     "learning_rate": Rule(lambda v: POSITIVE.ok(v) or CALLABLE.ok(v), "> 0 (a finite number) or a schedule"),
@@ -257,7 +258,7 @@ def validate_hyperparameters(params: Mapping[str, Any]) -> None:
     :param params: Hyperparameters by name: the constructor's arguments, or the ``data`` stored
         in a saved zip (then values are as set up: ``train_freq`` a ``TrainFreq``, tuples as lists).
     :raises ValueError: For the first value that is not allowed, naming the parameter, its value and
-        what is allowed (:class:`UnsupportedHyperparameter` for SAC features DCPU does not have).
+        what is allowed (:class:`Unsupported` for SAC features DCPU does not have).
     """
     for name, rule in RULES.items():
         if name in params and not rule.ok(params[name]):

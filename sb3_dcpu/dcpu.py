@@ -22,7 +22,7 @@ from stable_baselines3.common.save_util import json_to_data, recursive_getattr
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
-from sb3_dcpu.config import EXPLORATION_MODES, validate_hyperparameters
+from sb3_dcpu.config import EXPLORATION_MODES, Unsupported, validate_hyperparameters
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble, ModelType
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
 from sb3_dcpu.inner.bptt import ConstrainedBPTT
@@ -498,12 +498,12 @@ class DCPU(OffPolicyAlgorithm):
     @staticmethod
     def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:
         if not (isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 1):
-            raise ValueError(
+            raise Unsupported(
                 f"DCPU supports only 1-D Box observation spaces, got {observation_space}. "
                 "Flatten the observations (gymnasium.wrappers.FlattenObservation) or use a state-based env."
             )
         if not (isinstance(action_space, spaces.Box) and len(action_space.shape) == 1):
-            raise ValueError(
+            raise Unsupported(
                 f"DCPU supports only 1-D Box (continuous) action spaces, got {action_space}. "
                 "Use a continuous-control env, or SB3's DQN/PPO for discrete actions."
             )
@@ -816,7 +816,8 @@ class DCPU(OffPolicyAlgorithm):
     ) -> None:
         """
         SB3's ``set_parameters``, all or nothing: if any of the parameters does not fit (a missing
-        or unknown name, a shape), every network and optimizer is left as it was.
+        or unknown name, a shape), every network and optimizer is left as it was, and SB3's error
+        is raised.
 
         As with SB3's SAC, the parameters are the state dicts of the networks and optimizers: the
         learned entropy coefficients (``log_ent_coef``) and dual variables (``log_lambda``) are not
@@ -825,9 +826,9 @@ class DCPU(OffPolicyAlgorithm):
         snapshot = Snapshot([recursive_getattr(self, name) for name in self._get_torch_save_params()[0]])
         try:
             super().set_parameters(load_path_or_dict, exact_match, device)
-        except (RuntimeError, ValueError, KeyError) as error:
+        except Exception:  # SB3's own errors (torch's RuntimeError for a missing key, ...), after the rollback
             snapshot.restore()
-            raise ValueError(f"The parameters do not fit this model ({error}); nothing was changed.") from error
+            raise
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """SB3's ``save_replay_buffer``, written to a temporary file and renamed into place (atomic)."""

@@ -330,7 +330,7 @@ def test_set_parameters_with_a_mismatched_file_changes_nothing(tiny_kwargs, tmp_
     other.save(tmp_path / "other")  # its policy fits this model, its dynamics model does not
     before = {name: {k: v.clone() for k, v in state.items() if isinstance(v, th.Tensor)} for name, state in
               model.get_parameters().items()}
-    with pytest.raises(ValueError, match="nothing was changed"):
+    with pytest.raises(RuntimeError, match="DynamicsEnsemble"):
         model.set_parameters(str(tmp_path / "other.zip"))
     after = model.get_parameters()
     for name, state in before.items():

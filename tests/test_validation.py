@@ -9,7 +9,7 @@ import pytest
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.config import RULES, UnsupportedHyperparameter
+from sb3_dcpu.config import RULES, Unsupported
 
 ENV_ID = "Pendulum-v1"
 INF, NAN = math.inf, math.nan
@@ -196,7 +196,7 @@ def test_good_values_are_accepted(tiny_kwargs, name, value):
 
 @pytest.mark.parametrize("name, value", [("use_sde", True), ("optimize_memory_usage", True), ("target_update_interval", 2)])
 def test_sac_features_dcpu_lacks_say_why(name, value):
-    with pytest.raises(UnsupportedHyperparameter, match="its SAC default"):
+    with pytest.raises(Unsupported, match="its SAC default"):
         DCPU("MlpPolicy", ENV_ID, **{name: value})
 
 
