@@ -823,12 +823,20 @@ class DCPU(OffPolicyAlgorithm):
         learned entropy coefficients (``log_ent_coef``) and dual variables (``log_lambda``) are not
         among them; ``save`` and ``load`` keep them (as ``pytorch_variables``).
         """
+        legacy: dict[str, th.Tensor] = {}
+        if isinstance(load_path_or_dict, dict) and "dynamics" in load_path_or_dict:
+            # Zips of sb3-dcpu 0.1.0 kept the ensemble's integer state in its state dict.
+            dynamics = dict(load_path_or_dict["dynamics"])
+            legacy = {name: dynamics.pop(name) for name in ("elite_indices", "fitted") if name in dynamics}
+            load_path_or_dict = {**load_path_or_dict, "dynamics": dynamics}
         snapshot = Snapshot([recursive_getattr(self, name) for name in self._get_torch_save_params()[0]])
         try:
             super().set_parameters(load_path_or_dict, exact_match, device)
         except Exception:  # SB3's own errors (torch's RuntimeError for a missing key, ...), after the rollback
             snapshot.restore()
             raise
+        for name, value in legacy.items():
+            getattr(self.dynamics, name).copy_(value)
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """SB3's ``save_replay_buffer``, written to a temporary file and renamed into place (atomic)."""

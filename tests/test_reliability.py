@@ -1,5 +1,6 @@
 """Faults survived and bad input rejected: kill and resume, Ctrl-C, divergence, NaN input, bad files."""
 
+import io
 import os
 import pathlib
 import signal
@@ -8,6 +9,7 @@ import sys
 import textwrap
 import time
 import warnings
+import zipfile
 
 import gymnasium as gym
 import numpy as np
@@ -349,6 +351,28 @@ def test_parameters_are_float_state_and_the_integer_state_round_trips(tiny_kwarg
     loaded = DCPU.load(tmp_path / "m")
     assert th.equal(loaded.dynamics.elite_indices, model.dynamics.elite_indices)
     assert loaded.dynamics.elite_indices.dtype == th.int64 and bool(loaded.dynamics.fitted)
+
+
+def test_a_zip_with_the_integer_state_in_the_ensemble_state_dict_loads(tiny_kwargs, tmp_path):
+    """Zips of sb3-dcpu 0.1.0 kept elite_indices and fitted in dynamics.pth."""
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **{**tiny_kwargs, "ensemble_size": 5, "num_elites": 2})
+    model.learn(100)
+    model.save(tmp_path / "new")
+    with zipfile.ZipFile(tmp_path / "new.zip") as new, zipfile.ZipFile(tmp_path / "old.zip", "w") as old:
+        for item in new.infolist():
+            content = new.read(item.filename)
+            if item.filename in ("dynamics.pth", "pytorch_variables.pth"):
+                state = th.load(io.BytesIO(content), weights_only=True)
+                if item.filename == "dynamics.pth":
+                    state.update(elite_indices=model.dynamics.elite_indices, fitted=model.dynamics.fitted)
+                else:
+                    del state["dynamics.elite_indices"], state["dynamics.fitted"]
+                buffer = io.BytesIO()
+                th.save(state, buffer)
+                content = buffer.getvalue()
+            old.writestr(item, content)
+    loaded = DCPU.load(tmp_path / "old.zip")
+    assert th.equal(loaded.dynamics.elite_indices, model.dynamics.elite_indices) and bool(loaded.dynamics.fitted)
 
 
 def test_load_replay_buffer_after_it_was_dropped(tiny_kwargs, tmp_path):

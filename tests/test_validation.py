@@ -14,6 +14,18 @@ from sb3_dcpu.config import RULES, Unsupported
 ENV_ID = "Pendulum-v1"
 INF, NAN = math.inf, math.nan
 
+# Values of a zip's data member that DCPU.load took, or failed on deep inside.
+FOUND_IN_ZIPS = [
+    ("ensemble_size", -3),
+    ("ensemble_size", 2.5),
+    ("model_hidden_sizes", [-5, 0]),
+    ("rollout_length", -4),
+    ("num_elites", 99),
+    ("real_ratio", 7),
+    ("batch_size", 0),
+    ("gamma", -1),
+    ("exploration", "bogus"),
+]
 # (parameter, bad value): the values the issue found not rejected clearly first, then at least one per parameter.
 BAD_VALUES = [
     ("eta1", INF),
@@ -31,15 +43,7 @@ BAD_VALUES = [
     ("local_update", "no"),
     ("real_ratio", "0.5"),
     ("ensemble_size", True),
-    ("ensemble_size", -3),
-    ("ensemble_size", 2.5),
-    ("model_hidden_sizes", [-5, 0]),
-    ("rollout_length", -4),
-    ("num_elites", 99),
-    ("real_ratio", 7),
-    ("batch_size", 0),
-    ("gamma", -1),
-    ("exploration", "bogus"),
+    *FOUND_IN_ZIPS,
     ("policy", "CnnPolicy"),
     ("policy", dict),
     ("env", 3),
@@ -214,21 +218,7 @@ def saved_model(tiny_kwargs, tmp_path):
     return tmp_path / "model.zip"
 
 
-@pytest.mark.parametrize(
-    "name, value",
-    [
-        ("ensemble_size", -3),
-        ("ensemble_size", 2.5),
-        ("model_hidden_sizes", [-5, 0]),
-        ("rollout_length", -4),
-        ("num_elites", 99),
-        ("real_ratio", 7),
-        ("batch_size", 0),
-        ("gamma", -1),
-        ("exploration", "bogus"),
-        ("learning_rate", INF),
-    ],
-)
+@pytest.mark.parametrize("name, value", [*FOUND_IN_ZIPS, ("learning_rate", INF)])
 def test_load_validates_the_stored_hyperparameters_before_building_networks(saved_model, monkeypatch, name, value):
     edited = saved_model.with_name("edited.zip")
 
