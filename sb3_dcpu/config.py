@@ -184,7 +184,9 @@ RULES: dict[str, Rule] = {
     "replay_buffer_kwargs": optional(Rule(lambda v: isinstance(v, dict), "a dict")),
     "optimize_memory_usage": sac_default(False, "DCPU's model fits need the stored next observations"),
     "n_steps": sac_default(1, "DCPU's critics learn from 1-step targets"),
-    "ent_coef": Rule(lambda v: NON_NEGATIVE.ok(v) or _is_auto_ent_coef(v), "a float >= 0 (finite), 'auto' or 'auto_<init > 0>'"),
+    "ent_coef": Rule(
+        lambda v: NON_NEGATIVE.ok(v) or _is_auto_ent_coef(v), "a float >= 0 (finite), 'auto' or 'auto_<init > 0>'"
+    ),
     "target_update_interval": sac_default(1, "DCPU updates its target critics at every gradient step"),
     "target_entropy": Rule(lambda v: v == "auto" or _is_finite(v), "'auto' or a finite float"),
     "use_sde": sac_default(False, "gSDE is not supported: DCPU's trust regions need Gaussian actors"),

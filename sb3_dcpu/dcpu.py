@@ -63,7 +63,8 @@ def _read_model_zip(path: pathlib.Path, custom_objects: dict[str, Any] | None) -
             names = set(archive.namelist())
             missing = {"data", "policy.pth"} - names
             if broken is None and not missing:
-                broken = next((name for name in sorted(names) if name.endswith(".pth") and _torch_file_broken(archive, name)), None)
+                torch_files = sorted(name for name in names if name.endswith(".pth"))
+                broken = next((name for name in torch_files if _torch_file_broken(archive, name)), None)
                 text = archive.read("data")
     except (zipfile.BadZipFile, OSError, EOFError) as error:
         raise ValueError(
@@ -77,12 +78,19 @@ def _read_model_zip(path: pathlib.Path, custom_objects: dict[str, Any] | None) -
     if missing:
         raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
     try:
-        return json_to_data(text.decode(), custom_objects)
+        data = json_to_data(text.decode(), custom_objects)
     except ValueError as error:  # json's JSONDecodeError and UnicodeDecodeError are ValueErrors
         raise ValueError(
             f"{path} is corrupted: its 'data' member (the hyperparameters) is not valid JSON ({error}), a save cut "
             "short? Load another copy, for example an older checkpoint."
         ) from error
+    policy_class = data.get("policy_class")
+    if not (isinstance(policy_class, type) and issubclass(policy_class, DCPUPolicy)):
+        raise ValueError(
+            f"{path} was saved by another algorithm (its policy is {getattr(policy_class, '__name__', policy_class)}, "
+            "not a DCPUPolicy): load it with that algorithm's class (for example stable_baselines3.SAC.load)."
+        )
+    return data
 
 
 def _torch_file_broken(archive: zipfile.ZipFile, name: str) -> bool:
@@ -489,7 +497,8 @@ class DCPU(OffPolicyAlgorithm):
         # Every env given to DCPU (construction, set_env, load) passes here first, before SB3's
         # own checks and before any model is built: reject unsupported spaces with a clear error.
         # An env id, as the constructor takes (SB3's load and set_env would not).
-        vec_env = OffPolicyAlgorithm._wrap_env(maybe_make_env(env, verbose), verbose, monitor_wrapper)  # type: ignore[arg-type]
+        env = maybe_make_env(env, verbose)
+        vec_env = OffPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper)
         DCPU._check_spaces(vec_env.observation_space, vec_env.action_space)
         if not is_vecenv_wrapped(vec_env, VecCheckFinite):
             vec_env = VecCheckFinite(vec_env)
@@ -515,14 +524,6 @@ class DCPU(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------ model set-up
     def _setup_model(self) -> None:
-        if self.optimize_memory_usage:
-            raise ValueError("DCPU needs the next observations of the replay buffer: use optimize_memory_usage=False.")
-        if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, DCPUPolicy)):
-            raise ValueError(
-                f"policy={self.policy_class!r} is not a DCPUPolicy. If this happened in DCPU.load, the file was saved by "
-                f"another algorithm (its policy is {getattr(self.policy_class, '__name__', self.policy_class)}): load it "
-                "with that algorithm's class (for example stable_baselines3.SAC.load)."
-            )
         obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
         if self.exploration == "ofu":
             self.policy_kwargs = {**self.policy_kwargs, "hallucination_dim": obs_dim}
