@@ -169,7 +169,8 @@ RULES: dict[str, Rule] = {
         Unsupported,
     ),
     "env": Rule(lambda v: v is None or isinstance(v, str | gym.Env | VecEnv), "a Gymnasium env, a VecEnv or an env id"),
-    "learning_rate": Rule(lambda v: POSITIVE.ok(v) or CALLABLE.ok(v), "> 0 (a finite number) or a schedule"),
+    # 0 is how SB3 and rl_zoo3 load a model for inference only (custom_objects={"learning_rate": 0.0}).
+    "learning_rate": Rule(lambda v: NON_NEGATIVE.ok(v) or CALLABLE.ok(v), ">= 0 (a finite number) or a schedule"),
     "buffer_size": int_at_least(1),
     "learning_starts": int_at_least(0),
     "batch_size": int_at_least(1),

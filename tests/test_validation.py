@@ -47,7 +47,7 @@ BAD_VALUES = [
     ("policy", "CnnPolicy"),
     ("policy", dict),
     ("env", 3),
-    ("learning_rate", 0.0),
+    ("learning_rate", -1e-3),
     ("learning_rate", NAN),
     ("learning_rate", "1e-3"),
     ("buffer_size", 1.5e6),
@@ -247,3 +247,9 @@ def test_a_half_written_member_of_a_valid_zip_is_a_clear_error(saved_model, memb
 def test_load_kwargs_are_validated_too(saved_model):
     with pytest.raises(ValueError, match="learning_starts=-5"):
         DCPU.load(saved_model, learning_starts=-5)
+
+
+def test_load_for_inference_with_a_zero_learning_rate(saved_model):
+    # SB3's and rl_zoo3's way of loading a model only to act.
+    model = DCPU.load(saved_model, custom_objects={"learning_rate": 0.0, "lr_schedule": lambda _: 0.0})
+    assert model.learning_rate == 0.0
