@@ -11,24 +11,28 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
+from stable_baselines3.common.save_util import json_to_data, recursive_getattr
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
-from sb3_dcpu.dynamics.ensemble import MODEL_TYPES, DynamicsEnsemble, ModelType
+from sb3_dcpu.config import EXPLORATION_MODES, Unsupported, validate_hyperparameters
+from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble, ModelType
 from sb3_dcpu.dynamics.reward import RewardFn, reward_fn_for
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
 from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
-from sb3_dcpu.planning import DEFAULT_INIT_STD, SEARCH_SPACES, ModelPredictiveControl
+from sb3_dcpu.planning import DEFAULT_INIT_STD, ModelPredictiveControl
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
-from sb3_dcpu.reliability import VecCheckFinite, atomic_write, with_suffix
+from sb3_dcpu.reliability import Snapshot, VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
     ModelBuffer,
     ModelStepper,
@@ -44,8 +48,11 @@ SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
 Learner = ConstrainedSAC | ConstrainedPPO | ConstrainedBPTT | ConstrainedDistillation
 
 
-def _check_model_zip(path: pathlib.Path) -> None:
-    """Raise a ``ValueError`` naming the file if it is not a complete SB3 model zip."""
+def _read_model_zip(path: pathlib.Path, custom_objects: dict[str, Any] | None) -> dict[str, Any]:
+    """
+    The hyperparameters stored in ``path`` (its ``data`` member), after checking that it is a
+    complete SB3 model zip; a ``ValueError`` naming the file otherwise.
+    """
     if not path.exists() and path.with_suffix(".zip").exists():
         path = path.with_suffix(".zip")  # SB3 appends the suffix too
     if not path.exists():
@@ -54,20 +61,45 @@ def _check_model_zip(path: pathlib.Path) -> None:
         with zipfile.ZipFile(path) as archive:
             broken = archive.testzip()
             names = set(archive.namelist())
+            missing = {"data", "policy.pth"} - names
+            if broken is None and not missing:
+                torch_files = sorted(name for name in names if name.endswith(".pth"))
+                broken = next((name for name in torch_files if _torch_file_broken(archive, name)), None)
+                text = archive.read("data")
     except (zipfile.BadZipFile, OSError, EOFError) as error:
         raise ValueError(
             f"{path} is not a readable zip file ({error}): it is truncated or corrupted. Load another copy."
         ) from error
     if broken is not None:
-        raise ValueError(f"{path} is corrupted (member {broken!r} fails its checksum). Load another copy.")
-    missing = {"data", "policy.pth"} - names
+        raise ValueError(
+            f"{path} is corrupted: its member {broken!r} is truncated or fails its checksum (a save cut short?). "
+            "Load another copy, for example an older checkpoint."
+        )
     if missing:
         raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
+    try:
+        data = json_to_data(text.decode(), custom_objects)
+    except ValueError as error:  # json's JSONDecodeError and UnicodeDecodeError are ValueErrors
+        raise ValueError(
+            f"{path} is corrupted: its 'data' member (the hyperparameters) is not valid JSON ({error}), a save cut "
+            "short? Load another copy, for example an older checkpoint."
+        ) from error
+    policy_class = data.get("policy_class")
+    if not (isinstance(policy_class, type) and issubclass(policy_class, DCPUPolicy)):
+        raise ValueError(
+            f"{path} was saved by another algorithm (its policy is {getattr(policy_class, '__name__', policy_class)}, "
+            "not a DCPUPolicy): load it with that algorithm's class (for example stable_baselines3.SAC.load)."
+        )
+    return data
 
 
-EXPLORATION_MODES = ("dcpu", "greedy", "psrl", "ofu")
-OFU_SIGMAS = ("epistemic", "total")
-INNER_OPTIMIZERS = ("sac", "ppo", "bptt", "mpc")
+def _torch_file_broken(archive: zipfile.ZipFile, name: str) -> bool:
+    """Whether member ``name`` is not a complete torch file (``torch.save`` writes a zip: a truncated one has no end)."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(archive.read(name))) as member:
+            return member.testzip() is not None
+    except zipfile.BadZipFile:
+        return True
 
 
 class DCPU(OffPolicyAlgorithm):
@@ -108,10 +140,19 @@ class DCPU(OffPolicyAlgorithm):
     :param action_noise: Optional action noise added during real data collection.
     :param replay_buffer_class: Real replay buffer class (``None``: SB3's ``ReplayBuffer``).
     :param replay_buffer_kwargs: Keyword arguments of the replay buffer.
+    :param optimize_memory_usage: SB3's memory-efficient replay buffer: only ``False``, since the
+        model fits need the stored next observations.
+    :param n_steps: SB3's n-step returns: only ``1``.
     :param ent_coef: Entropy coefficient of both procedures' soft objectives, with the SAC
         and the BPTT back ends (``"auto"`` to learn it, ``"auto_0.1"`` to learn it from 0.1, or
         a float; ``0`` gives BPTT the plain return of Algorithm 3).
+    :param target_update_interval: Gradient steps between target-critic updates: only ``1``
+        (SAC's default).
     :param target_entropy: Target entropy when learning it (``"auto"``: ``-dim(A)``).
+    :param use_sde: gSDE, not supported (the trust regions need Gaussian actors): only ``False``,
+        and ``sde_sample_freq=-1``, ``use_sde_at_warmup=False``.
+    :param sde_sample_freq: See ``use_sde``.
+    :param use_sde_at_warmup: See ``use_sde``.
     :param inner_optimizer: The model-free learner of each procedure: ``"sac"`` (off-policy,
         Dyna style, the default) or ``"ppo"`` (on-policy: ``rollout_length``-step imagined
         trajectories from real start states each iteration, PPO's clipped objective plus the
@@ -254,8 +295,14 @@ class DCPU(OffPolicyAlgorithm):
         action_noise: ActionNoise | None = None,
         replay_buffer_class: type[ReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
         ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
         target_entropy: str | float = "auto",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
         inner_optimizer: str = "sac",
         exploration: str = "dcpu",
         ofu_beta: float = 1.0,
@@ -311,6 +358,7 @@ class DCPU(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
+        validate_hyperparameters(locals())  # before any work: the env is not even made yet
         super().__init__(
             policy,
             env,
@@ -388,7 +436,9 @@ class DCPU(OffPolicyAlgorithm):
         self.rollout_disagreement: float | None = None
         self._last_model_fit_step: int | None = None
         self.divergences = 0
-        self._consecutive_divergences = 0
+        # Divergences in a row of each part (the model fit, each policy procedure): one part's
+        # success must not hide another that never updates.
+        self._divergence_streaks: dict[str, int] = {}
         # Seconds spent in each part of the iterations so far (model_fit, <procedure>_rollouts, <procedure>_updates, ...).
         self.timings: dict[str, float] = {}
         self.planner_steps = 0  # env steps acted by the mpc planner
@@ -404,82 +454,14 @@ class DCPU(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------ validation
     def _validate_hyperparameters(self) -> None:
-        def check(name: str, ok: bool, allowed: str) -> None:
-            if not ok:
-                raise ValueError(f"{name}={getattr(self, name)!r} is invalid: it must be {allowed}.")
-
-        check("ensemble_size", isinstance(self.ensemble_size, int) and self.ensemble_size >= 1, "an int >= 1")
-        check(
-            "num_elites",
-            self.num_elites is None or (isinstance(self.num_elites, int) and 1 <= self.num_elites <= self.ensemble_size),
-            f"None or an int in [1, ensemble_size={self.ensemble_size}]",
-        )
-        check("model_type", self.model_type in MODEL_TYPES, f"one of {MODEL_TYPES}")
-        check("real_ratio", 0.0 <= self.real_ratio <= 1.0, "a float in [0, 1]")
-        check("eta2_alpha", self.eta2_alpha > 0, "> 0")
-        check("ofu_beta", self.ofu_beta > 0, "> 0")
-        check("inner_optimizer", self.inner_optimizer in INNER_OPTIMIZERS, f"one of {INNER_OPTIMIZERS}")
-        check("mpc_search_space", self.mpc_search_space in SEARCH_SPACES, f"one of {SEARCH_SPACES}")
-        check("ppo_clip_range", 0 < self.ppo_clip_range < 1, "a float in (0, 1)")
-        check("ppo_gae_lambda", 0 <= self.ppo_gae_lambda <= 1, "a float in [0, 1]")
-        for name in ("ppo_ent_coef", "ppo_vf_coef"):
-            check(name, getattr(self, name) >= 0, ">= 0")
-        for name in ("ppo_max_grad_norm", "bptt_max_grad_norm"):
-            check(name, getattr(self, name) > 0, "> 0")
-        check("mpc_init_std", self.mpc_init_std is None or self.mpc_init_std > 0, "None or > 0")
-        check(
-            "mpc_elites",
-            isinstance(self.mpc_elites, int) and 1 <= self.mpc_elites <= self.mpc_population,
-            f"an int in [1, mpc_population={self.mpc_population}]",
-        )
+        """Check how the hyperparameters fit together (each one alone is checked by ``validate_hyperparameters``)."""
         if self.exploration == "ofu" and self.inner_optimizer in ("bptt", "mpc"):
             raise ValueError(
                 f"exploration='ofu' needs a learner that optimizes the hallucinated controls, which "
                 f"inner_optimizer={self.inner_optimizer!r} does not: use inner_optimizer='sac' or 'ppo'."
             )
-        for name in ("model_max_epochs", "model_fit_steps"):
-            value = getattr(self, name)
-            check(name, value is None or (isinstance(value, int) and not isinstance(value, bool) and value >= 1), "None or an int >= 1")
-        positive_ints = ("batch_size", "model_batch_size", "rollout_batch_size", "model_train_freq", "model_patience")
-        backend_ints = ("bptt_horizon", "mpc_horizon", "mpc_population", "mpc_iterations", "mpc_plan_states")
-        for name in (*positive_ints, *backend_ints, "model_buffer_iterations", "max_divergences"):
-            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 1, "an int >= 1")
-        for name in ("learning_starts", "buffer_size", "kl_backtracks"):
-            check(name, isinstance(getattr(self, name), int) and getattr(self, name) >= 0, "an int >= 0")
-        check("model_holdout_ratio", 0.0 <= self.model_holdout_ratio < 1.0, "a float in [0, 1)")
-        for name in ("model_learning_rate", "dual_learning_rate"):
-            check(name, getattr(self, name) > 0, "> 0")
-        check("model_weight_decay", self.model_weight_decay >= 0, ">= 0")
-        check("gamma", 0.0 <= self.gamma <= 1.0, "a float in [0, 1]")
-        check("tau", 0.0 < self.tau <= 1.0, "a float in (0, 1]")
-        check(
-            "model_hidden_sizes",
-            all(isinstance(w, int) and w >= 1 for w in self.model_hidden_sizes),
-            "a sequence of ints >= 1",
-        )
-        check("gradient_steps", isinstance(self.gradient_steps, int) and self.gradient_steps >= -1, "an int >= -1")
-        length = self.rollout_length
-        if isinstance(length, int):
-            check("rollout_length", length >= 1, "an int >= 1 or (start_step, end_step, min_length, max_length)")
-        else:
-            check(
-                "rollout_length",
-                isinstance(length, tuple | list)
-                and len(length) == 4
-                and all(isinstance(v, int) for v in length)
-                and length[0] <= length[1]
-                and 1 <= length[2]
-                and 1 <= length[3],
-                "an int >= 1 or (start_step, end_step, min_length, max_length) with start_step <= end_step and lengths >= 1",
-            )
-            self.rollout_length = tuple(length)  # type: ignore[assignment]
-        if self.termination_fn not in ("auto", None) and not callable(self.termination_fn):
-            raise ValueError(f"termination_fn={self.termination_fn!r} must be 'auto', None or a callable.")
-        if self.reward_fn not in ("auto", None) and not callable(self.reward_fn):
-            raise ValueError(
-                f"reward_fn={self.reward_fn!r} must be 'auto', None or a callable (obs, action, next_obs) -> reward."
-            )
-        check("ofu_sigma", self.ofu_sigma in OFU_SIGMAS, f"one of {OFU_SIGMAS}")
+        if not isinstance(self.rollout_length, int):
+            self.rollout_length = tuple(self.rollout_length)  # type: ignore[assignment]
         self._resolve_update_structure()
         # Builds (and so validates) the trust regions once; _setup_model builds the ones used.
         make_trust_region(self.eta1, "eta1", self.eta2_alpha)
@@ -524,9 +506,11 @@ class DCPU(OffPolicyAlgorithm):
         return self.exploration != "dcpu" or self.conservative_update
 
     @staticmethod
-    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+    def _wrap_env(env: GymEnv | str, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
         # Every env given to DCPU (construction, set_env, load) passes here first, before SB3's
         # own checks and before any model is built: reject unsupported spaces with a clear error.
+        # An env id, as the constructor takes (SB3's load and set_env would not).
+        env = maybe_make_env(env, verbose)
         vec_env = OffPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper)
         DCPU._check_spaces(vec_env.observation_space, vec_env.action_space)
         if not is_vecenv_wrapped(vec_env, VecCheckFinite):
@@ -536,12 +520,12 @@ class DCPU(OffPolicyAlgorithm):
     @staticmethod
     def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:
         if not (isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 1):
-            raise ValueError(
+            raise Unsupported(
                 f"DCPU supports only 1-D Box observation spaces, got {observation_space}. "
                 "Flatten the observations (gymnasium.wrappers.FlattenObservation) or use a state-based env."
             )
         if not (isinstance(action_space, spaces.Box) and len(action_space.shape) == 1):
-            raise ValueError(
+            raise Unsupported(
                 f"DCPU supports only 1-D Box (continuous) action spaces, got {action_space}. "
                 "Use a continuous-control env, or SB3's DQN/PPO for discrete actions."
             )
@@ -553,14 +537,6 @@ class DCPU(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------ model set-up
     def _setup_model(self) -> None:
-        if self.optimize_memory_usage:
-            raise ValueError("DCPU needs the next observations of the replay buffer: use optimize_memory_usage=False.")
-        if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, DCPUPolicy)):
-            raise ValueError(
-                f"policy={self.policy_class!r} is not a DCPUPolicy. If this happened in DCPU.load, the file was saved by "
-                f"another algorithm (its policy is {getattr(self.policy_class, '__name__', self.policy_class)}): load it "
-                "with that algorithm's class (for example stable_baselines3.SAC.load)."
-            )
         obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
         if self.exploration == "ofu":
             self.policy_kwargs = {**self.policy_kwargs, "hallucination_dim": obs_dim}
@@ -714,7 +690,8 @@ class DCPU(OffPolicyAlgorithm):
             "dynamics",
             "dynamics.optimizer",
         ]
-        variables: list[str] = []
+        # The ensemble's integer state is kept out of its state dict (SB3 assumes floats there).
+        variables: list[str] = ["dynamics.elite_indices", "dynamics.fitted"]
         if self.inner_optimizer in ("ppo", "bptt"):
             state_dicts += ["policy.value.optimizer", "policy.value_q.optimizer"]
         for name in ("local_learner", "conservative_learner"):
@@ -829,9 +806,12 @@ class DCPU(OffPolicyAlgorithm):
         force_reset: bool = True,
         **kwargs: Any,
     ) -> SelfDCPU:
-        """SB3's ``load``, after checking that ``path`` is a complete model zip."""
+        """
+        SB3's ``load``, after checking that ``path`` is a complete model zip and that its
+        hyperparameters (with ``kwargs`` overriding them) are valid, before any network is built.
+        """
         if isinstance(path, str | pathlib.Path):
-            _check_model_zip(pathlib.Path(path))
+            validate_hyperparameters({**_read_model_zip(pathlib.Path(path), custom_objects), **kwargs})
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def save(
@@ -845,6 +825,36 @@ class DCPU(OffPolicyAlgorithm):
             super().save(path, exclude, include)
         else:
             atomic_write(with_suffix(path, ".zip"), lambda tmp: super(DCPU, self).save(tmp, exclude, include))
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | dict[str, dict],
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """
+        SB3's ``set_parameters``, all or nothing: if any of the parameters does not fit (a missing
+        or unknown name, a shape), every network and optimizer is left as it was, and SB3's error
+        is raised.
+
+        As with SB3's SAC, the parameters are the state dicts of the networks and optimizers: the
+        learned entropy coefficients (``log_ent_coef``) and dual variables (``log_lambda``) are not
+        among them; ``save`` and ``load`` keep them (as ``pytorch_variables``).
+        """
+        legacy: dict[str, th.Tensor] = {}
+        if isinstance(load_path_or_dict, dict) and "dynamics" in load_path_or_dict:
+            # Zips of sb3-dcpu 0.1.0 kept the ensemble's integer state in its state dict.
+            dynamics = dict(load_path_or_dict["dynamics"])
+            legacy = {name: dynamics.pop(name) for name in ("elite_indices", "fitted") if name in dynamics}
+            load_path_or_dict = {**load_path_or_dict, "dynamics": dynamics}
+        snapshot = Snapshot([recursive_getattr(self, name) for name in self._get_torch_save_params()[0]])
+        try:
+            super().set_parameters(load_path_or_dict, exact_match, device)
+        except Exception:  # SB3's own errors (torch's RuntimeError for a missing key, ...), after the rollback
+            snapshot.restore()
+            raise
+        for name, value in legacy.items():
+            getattr(self.dynamics, name).copy_(value)
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """SB3's ``save_replay_buffer``, written to a temporary file and renamed into place (atomic)."""
@@ -866,12 +876,14 @@ class DCPU(OffPolicyAlgorithm):
             raise ValueError(f"{path} is not a readable replay buffer ({error!r}); the current buffer is kept.") from error
         loaded = self.replay_buffer
         problems = []
-        if loaded.obs_shape != current.obs_shape:
-            problems.append(f"observation shape {loaded.obs_shape} != {current.obs_shape}")
-        if loaded.action_dim != current.action_dim:
-            problems.append(f"action size {loaded.action_dim} != {current.action_dim}")
-        if loaded.n_envs != current.n_envs:
-            problems.append(f"n_envs {loaded.n_envs} != {current.n_envs}")
+        # Against the model's spaces, not the current buffer: SB3 allows model.replay_buffer = None.
+        obs_shape, action_dim = get_obs_shape(self.observation_space), get_action_dim(self.action_space)
+        if loaded.obs_shape != obs_shape:
+            problems.append(f"observation shape {loaded.obs_shape} != {obs_shape}")
+        if loaded.action_dim != action_dim:
+            problems.append(f"action size {loaded.action_dim} != {action_dim}")
+        if loaded.n_envs != self.n_envs:
+            problems.append(f"n_envs {loaded.n_envs} != {self.n_envs}")
         if problems:
             self.replay_buffer = current
             raise ValueError(
@@ -1016,16 +1028,16 @@ class DCPU(OffPolicyAlgorithm):
     def _record_divergence(self, part: str, diverged: bool) -> None:
         """Count divergences (the part already restored its last good weights); raise if they persist."""
         if not diverged:
-            self._consecutive_divergences = 0
+            self._divergence_streaks[part] = 0
             return
+        streak = self._divergence_streaks[part] = self._divergence_streaks.get(part, 0) + 1
         self.divergences += 1
-        self._consecutive_divergences += 1
         self.logger.record("train/divergences", self.divergences)
         if self.verbose >= 1:
             print(f"DCPU: a non-finite loss in {part} at step {self.num_timesteps}; restored its last good weights.")
-        if self._consecutive_divergences >= self.max_divergences:
+        if streak >= self.max_divergences:
             raise RuntimeError(
-                f"DCPU diverged {self._consecutive_divergences} times in a row (last: {part}, at step {self.num_timesteps}); "
+                f"DCPU diverged {streak} times in a row in {part} (last at step {self.num_timesteps}); "
                 "the weights are the last good ones, so the model can be saved. Check the data for NaN/inf and lower "
                 "learning_rate or model_learning_rate, or raise max_divergences."
             )

@@ -6,6 +6,7 @@ import torch as th
 from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.reliability import evaluating
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -40,6 +41,15 @@ class InnerOptimizer:
 
     @th.no_grad()
     def enforce_trust_region(self, obs: th.Tensor, bisections: int) -> "TrustRegionStep":
+        """The line search of :meth:`_line_search`, its networks in evaluation mode (no batch-norm updates)."""
+        with evaluating(self.actor, self.reference, *self.evaluated_networks()):
+            return self._line_search(obs, bisections)
+
+    def evaluated_networks(self) -> list[th.nn.Module]:
+        """The networks :meth:`surrogate` evaluates besides the actor."""
+        return []
+
+    def _line_search(self, obs: th.Tensor, bisections: int) -> "TrustRegionStep":
         """
         Hand on a policy inside the trust region ``E_obs[KL(actor || reference)] <= eta`` that is
         no worse than the reference on :meth:`surrogate` (TRPO's acceptance rule).
