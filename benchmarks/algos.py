@@ -28,12 +28,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 from stable_baselines3 import SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.zoo import algorithm_kwargs, default_config_path
+from sb3_dcpu.zoo import default_config_path, zoo_entry
 
 # Keys of a zoo YAML entry that describe the run, not the algorithm's constructor.
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -93,14 +92,6 @@ def _literal(text: str) -> Any:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError):
         return text  # a bare word such as adaptive or lin_0.1_0.01
-
-
-def zoo_entry(path: Path, env_id: str) -> dict[str, Any] | None:
-    """The hyperparameters a zoo YAML file gives for ``env_id``, without the run-level keys."""
-    entries = yaml.safe_load(path.read_text())
-    if env_id not in entries:
-        return None
-    return algorithm_kwargs(entries[env_id])
 
 
 def sac_hyperparameters(env_id: str, budget: int) -> tuple[dict[str, Any], str]:

@@ -1,15 +1,29 @@
 """The main job: train DCPU on a task with a progress bar, then evaluate it.
 
 Usage: ``python -m sb3_dcpu [--env Pendulum-v1] [--timesteps 2000] [--seed 0] [--save PATH]``
+
+DCPU runs with the zoo entry for the env (``zoo_hyperparams/dcpu.yml``) where there is one,
+and with one torch thread, so that a seed gives the same run on a machine whatever else it
+is doing. Where the benchmark suite has measured SAC on the env, the result line says how
+many env steps SAC needed to first reach the same return.
 """
 
 import argparse
+import json
 import time
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
+import numpy as np
+import torch as th
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
 
 from sb3_dcpu import DCPU
+from sb3_dcpu.zoo import default_config_path, zoo_entry
+
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -18,34 +32,67 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--timesteps", type=int, default=2000, help="real env steps to train for (default: 2000)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation (default: 10)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default: 1, reproducible)")
     parser.add_argument("--save", default=None, help="where to save the trained model (.zip), optional")
     parser.add_argument("--device", default="auto", help="torch device (default: auto)")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity: 1 prints the training logs")
     args = parser.parse_args(argv)
-    if args.timesteps < 1:
-        parser.error(f"--timesteps={args.timesteps} must be >= 1")
-    if args.eval_episodes < 1:
-        parser.error(f"--eval-episodes={args.eval_episodes} must be >= 1")
+    for name in ("timesteps", "eval_episodes", "threads"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')}={getattr(args, name)} must be >= 1")
     return args
+
+
+def hyperparameters(env_id: str) -> tuple[dict[str, Any], str]:
+    """The zoo entry's keyword arguments for ``env_id`` and a phrase saying where they come from."""
+    try:
+        entry = zoo_entry(default_config_path(), env_id)
+    except FileNotFoundError:
+        entry = None
+    return (entry, "its zoo entry") if entry is not None else ({}, "DCPU's defaults")
+
+
+def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | None:
+    """
+    How many env steps SAC needed to first reach ``target`` in the benchmark suite's runs on
+    ``env_id`` (the median over all of them), as a phrase; ``None`` where the suite has none.
+    """
+    runs = []
+    for path in sorted(results.glob("*.json")) if results.is_dir() else []:
+        result = json.loads(path.read_text())
+        if result.get("kind") == "sample_efficiency" and result.get("env") == env_id:
+            runs += [run for run in result["runs"] if run["algo"] == "SAC"]
+    if not runs:
+        return None
+    median = float(np.median([next((p["steps"] for p in run["points"] if p["return"] >= target), np.inf) for run in runs]))
+    where = f"{len(runs)} runs in benchmarks/results/"
+    if np.isfinite(median):
+        return f"SAC first reached it after a median of {median:,.0f} env steps ({where})"
+    return f"most SAC runs had not reached it by the end of their budgets of up to {max(r['steps'] for r in runs):,} steps ({where})"
 
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    model = DCPU("MlpPolicy", args.env, seed=args.seed, device=args.device, verbose=args.verbose)
+    th.set_num_threads(args.threads)
+    kwargs, source = hyperparameters(args.env)
+    model = DCPU("MlpPolicy", args.env, seed=args.seed, device=args.device, verbose=args.verbose, **kwargs)
     start = time.perf_counter()
     model.learn(args.timesteps, progress_bar=True)
     seconds = time.perf_counter() - start
     if args.save:
         model.save(args.save)
         print(f"Saved the model to {args.save}")
-    eval_env = gym.make(args.env)
+    eval_env = Monitor(gym.make(args.env))
     eval_env.reset(seed=args.seed + 10_000)
     mean_return, std_return = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
     print(
-        f"DCPU on {args.env}: {args.timesteps} env steps in {seconds:.0f} s "
+        f"DCPU on {args.env} ({source}): {args.timesteps} env steps in {seconds:.0f} s "
         f"({args.timesteps / seconds:.1f} steps/s); deterministic evaluation over "
         f"{args.eval_episodes} episodes: {mean_return:.1f} +/- {std_return:.1f}"
     )
+    sac = sac_steps_to(args.env, mean_return)
+    if sac is not None:
+        print(f"For this return, {sac}.")
 
 
 if __name__ == "__main__":

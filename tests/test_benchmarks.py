@@ -140,13 +140,24 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
         change = point["mean_abs_action_change"]
         assert set(change) == {"0.5", "3.0"} and 0 < change["0.5"] < 2 and 0 < change["3.0"] < 2
 
-    readme = tmp_path / "README.md"
+    readme, page = tmp_path / "README.md", tmp_path / "page.md"
     readme.write_text(f"intro\n{report.BEGIN}\nold\n{report.END}\noutro\n")
-    report.main(["--results", str(tmp_path), "--readme", str(readme)])
+    report.main(["--results", str(tmp_path), "--out", str(page), "--readme", str(readme), "--headline", "profile"])
     text = readme.read_text()
-    assert "old" not in text and "| model training step" in text and "| **total** |" in text
-    assert "action change, std 3.0" in text
+    assert "old" not in text and "| **total** |" in text and "| model training step" not in text
     assert text.startswith("intro\n") and text.endswith("outro\n")
+    generated = page.read_text()
+    assert generated.startswith(report.PAGE_HEAD)
+    assert "| model training step" in generated and "| **total** |" in generated and "action change, std 3.0" in generated
     readme.write_text("no markers")
     with pytest.raises(ValueError, match="no <!-- benchmarks:begin -->"):
-        report.main(["--results", str(tmp_path), "--readme", str(readme)])
+        report.main(["--results", str(tmp_path), "--out", str(page), "--readme", str(readme)])
+
+
+def test_the_committed_benchmark_page_is_what_the_report_generates(tmp_path: Path) -> None:
+    committed = report.RESULTS.parent / "README.md"
+    regenerated = tmp_path / "README.md"
+    report.main(["--out", str(regenerated)])
+    assert regenerated.read_text() == committed.read_text(), (
+        "benchmarks/README.md is not what `python -m benchmarks.report` writes: regenerate it."
+    )

@@ -1,10 +1,13 @@
 """The SB3 contract, as SB3's own tests check it for every algorithm."""
 
 import csv
+import json
 import os
+import warnings
 import zipfile
 
 import gymnasium as gym
+
 import numpy as np
 import pytest
 import torch as th
@@ -493,5 +496,22 @@ def test_termination_fn_is_chosen_from_the_env_id(tiny_kwargs, env_id, expected)
 def test_main_entry_point(capsys):
     from sb3_dcpu.__main__ import main
 
-    main(["--timesteps", "75", "--eval-episodes", "1"])
-    assert "deterministic evaluation over 1 episodes" in capsys.readouterr().out
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # the evaluation env is wrapped in Monitor: SB3 does not warn
+        main(["--timesteps", "75", "--eval-episodes", "1"])
+    out = capsys.readouterr().out
+    assert "DCPU on Pendulum-v1 (its zoo entry)" in out and "deterministic evaluation over 1 episodes" in out
+    assert th.get_num_threads() == 1
+
+
+def test_main_job_reads_sacs_steps_from_the_suite(tmp_path):
+    from sb3_dcpu.__main__ import sac_steps_to
+
+    def run(algo, returns):
+        return {"algo": algo, "steps": 300, "points": [{"steps": 100 * i, "return": r} for i, r in enumerate(returns)]}
+
+    runs = [run("SAC", [-900, -300, -150, -140]), run("SAC", [-900, -800, -190, -100]), run("DCPU", [-900, -100, -100, -100])]
+    (tmp_path / "x.json").write_text(json.dumps({"kind": "sample_efficiency", "env": "Pendulum-v1", "runs": runs}))
+    assert "a median of 200 env steps (2 runs" in sac_steps_to("Pendulum-v1", -200, tmp_path)
+    assert "had not reached it" in sac_steps_to("Pendulum-v1", -120, tmp_path)
+    assert sac_steps_to("Hopper-v5", -200, tmp_path) is None

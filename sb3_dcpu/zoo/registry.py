@@ -47,6 +47,14 @@ def algorithm_kwargs(entry: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
+def zoo_entry(path: Path, env_id: str) -> dict[str, Any] | None:
+    """The algorithm's keyword arguments a zoo YAML file gives for ``env_id`` (``None`` if it has no entry)."""
+    import yaml
+
+    entries = yaml.safe_load(path.read_text())
+    return algorithm_kwargs(entries[env_id]) if env_id in entries else None
+
+
 def register_with_zoo(inference: bool = False) -> None:
     """
     Put DCPU into ``rl_zoo3``'s algorithm, sampler and converter registries (the algorithm
