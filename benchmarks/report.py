@@ -194,8 +194,9 @@ TABLES = {
 
 def report(results_dir: Path, relative_to: Path | None = None, only: str | None = None) -> str:
     """
-    The tables of every result file in ``results_dir`` (or of ``<only>.json`` alone), each with
-    its command line, and the learning-curve plots linked relative to ``relative_to``.
+    The tables of every result file in ``results_dir``, each with its command lines, commits and
+    machine, and the learning-curve plots linked relative to ``relative_to``; with ``only``, the
+    table of ``<only>.json`` alone with its commits and machine (its commands are on the page).
     """
     sections = []
     paths = sorted(results_dir.glob("*.json")) if only is None else [results_dir / f"{only}.json"]
@@ -209,8 +210,11 @@ def report(results_dir: Path, relative_to: Path | None = None, only: str | None 
         if used and None not in used:  # only the invocations whose runs are still in the file
             invocations = [invocations[i] for i in sorted(used)]
         machine = invocations[0]["machine"]
-        how = "; ".join(sorted({f"`{inv['command']}` {_at_commit(inv)}" for inv in invocations}))
         where = f"{machine['cpu']} ({machine['logical_cpus']} CPUs)"
+        if only is None:
+            how = "; ".join(sorted({f"`{inv['command']}` {_at_commit(inv)}" for inv in invocations}))
+        else:
+            how = f"{len(invocations)} command(s) {', '.join(sorted({_at_commit(inv) for inv in invocations}))}"
         section = f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {where}.</sub>"
         plot = path.with_suffix(".png")
         if result["kind"] == "sample_efficiency" and plot.exists():

@@ -272,18 +272,30 @@ def test_the_next_save_removes_stale_temporaries(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other.zip"]
 
 
-def test_the_readme_resume_snippet_runs_as_written(tiny_kwargs, tmp_path, monkeypatch):
-    """The README's Reliability snippet, with its budgets scaled down and tiny networks (the only edits)."""
-    readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
-    snippet = next(block for block in readme.split("```python")[1:] if "resume(" in block).split("```")[0]
-    edits = {'seed=0)': "seed=0, **TINY)", "20_000": "300", "CheckpointCallback(1_000,": "CheckpointCallback(100,"}
+def run_documented_snippet(page: str, marker: str, edits: dict[str, str], tiny_kwargs, tmp_path, monkeypatch) -> dict:
+    """Run the Python block of ``page`` that contains ``marker``, with ``edits`` (budgets, tiny networks) its only changes."""
+    text = (pathlib.Path(__file__).parents[1] / page).read_text()
+    snippet = next(block for block in text.split("```python")[1:] if marker in block).split("```")[0]
     for old, new in edits.items():
-        assert old in snippet, f"the README's snippet changed: {old!r} not found"
+        assert old in snippet, f"the snippet of {page} changed: {old!r} not found"
         snippet = snippet.replace(old, new)
     monkeypatch.chdir(tmp_path)
     namespace = {"TINY": tiny_kwargs}
     exec(textwrap.dedent(snippet), namespace)
+    return namespace
+
+
+def test_the_resume_snippet_runs_as_written(tiny_kwargs, tmp_path, monkeypatch):
+    edits = {'seed=0)': "seed=0, **TINY)", "20_000": "300", "CheckpointCallback(1_000,": "CheckpointCallback(100,"}
+    namespace = run_documented_snippet("docs/reliability.md", "resume(", edits, tiny_kwargs, tmp_path, monkeypatch)
     assert namespace["model"].num_timesteps == 300
+
+
+def test_the_readme_quick_start_runs_as_written(tiny_kwargs, tmp_path, monkeypatch):
+    tiny = {key: value for key, value in tiny_kwargs.items() if key != "policy_kwargs"}
+    edits = {"seed=0,": "seed=0, **TINY,", "learn(2_000,": "learn(100,", "learn(1_000,": "learn(50,"}
+    namespace = run_documented_snippet("README.md", "DCPU.load(", edits, tiny, tmp_path, monkeypatch)
+    assert namespace["model"].num_timesteps == 150
 
 
 def test_a_policy_that_never_updates_is_caught_whatever_the_model_fit_does(tiny_kwargs):
