@@ -7,9 +7,10 @@ of real env steps (else the command's ``--steps``); ``eval_planner=True`` evalua
 ``inner_optimizer="mpc"`` model with its planner (``predict(..., use_planner=True)``)
 instead of its distilled policy; every other key goes to the algorithm's constructor.
 
-- ``sac``: SB3's SAC with rl-zoo3's hyperparameters for the env (``hyperparams/sac.yml``),
-  or, for an env the zoo does not list, SB3's defaults with ``learning_starts`` 10,000
-  (1,000 when the budget is under 100,000 steps).
+- ``sac``, ``tqc``, ``crossq``: SB3's SAC and sb3-contrib's TQC and CrossQ, each with
+  rl-zoo3's hyperparameters for the env (``hyperparams/<algo>.yml``), or, for an env the zoo
+  does not list, the library's defaults with ``learning_starts`` 10,000 (1,000 when the
+  budget is under 100,000 steps); the JSON's ``hyperparameter_source`` says which.
 - ``dcpu``: DCPU with this package's zoo entry for the env (``zoo_hyperparams/dcpu.yml``),
   or its defaults.
 - the paper's other systems and DCPU's ablations, each the ``dcpu`` configuration with one
@@ -28,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sb3_contrib import TQC, CrossQ
 from stable_baselines3 import SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
@@ -45,6 +47,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "eta2-none": {"eta2": None},
     "eta2-adaptive": {"eta2": "adaptive"},
 }
+# The model-free peers, by spec name.
+PEERS: dict[str, type[BaseAlgorithm]] = {"sac": SAC, "tqc": TQC, "crossq": CrossQ}
 # The variants with a single policy procedure per iteration (DCPU runs two).
 SINGLE_PROCEDURE = ("greedy", "psrl", "ofu", "local-only", "conservative-only")
 
@@ -62,8 +66,8 @@ class AlgoSpec:
     @classmethod
     def parse(cls, spec: str) -> "AlgoSpec":
         name, _, rest = spec.partition(":")
-        if name not in (*VARIANTS, "sac", "mbpo"):
-            known = ", ".join((*VARIANTS, "sac", "mbpo"))
+        if name not in (*VARIANTS, *PEERS, "mbpo"):
+            known = ", ".join((*VARIANTS, *PEERS, "mbpo"))
             raise ValueError(f"Unknown algorithm {name!r} in spec {spec!r}: use one of {known}.")
         overrides: dict[str, Any] = {}
         for item in filter(None, _top_level_items(rest)):
@@ -94,16 +98,17 @@ def _literal(text: str) -> Any:
         return text  # a bare word such as adaptive or lin_0.1_0.01
 
 
-def sac_hyperparameters(env_id: str, budget: int) -> tuple[dict[str, Any], str]:
-    """SAC's hyperparameters for ``env_id`` and where they come from."""
+def peer_hyperparameters(name: str, env_id: str, budget: int) -> tuple[dict[str, Any], str]:
+    """A model-free peer's hyperparameters for ``env_id`` and where they come from."""
     import rl_zoo3
 
-    path = Path(rl_zoo3.__file__).parent / "hyperparams" / "sac.yml"
+    path = Path(rl_zoo3.__file__).parent / "hyperparams" / f"{name}.yml"
     entry = zoo_entry(path, env_id)
     if entry is not None:
-        return entry, f"rl-zoo3 {rl_zoo3.__version__} hyperparams/sac.yml[{env_id}]"
+        return entry, f"rl-zoo3 {rl_zoo3.__version__} hyperparams/{name}.yml[{env_id}]"
     learning_starts = 10_000 if budget >= 100_000 else 1_000
-    return {"learning_starts": learning_starts}, f"SB3 defaults, learning_starts={learning_starts} (no rl-zoo3 entry)"
+    library = "SB3" if name == "sac" else "sb3-contrib"
+    return {"learning_starts": learning_starts}, f"{library} defaults, learning_starts={learning_starts} (no rl-zoo3 entry)"
 
 
 def dcpu_hyperparameters(env_id: str) -> tuple[dict[str, Any], str]:
@@ -117,9 +122,9 @@ def dcpu_hyperparameters(env_id: str) -> tuple[dict[str, Any], str]:
 
 def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[BaseAlgorithm], dict[str, Any], str]:
     """The class, constructor keywords and their source for one spec on one env."""
-    if spec.name == "sac":
-        kwargs, source = sac_hyperparameters(env_id, budget)
-        return SAC, {**kwargs, **spec.overrides}, source
+    if spec.name in PEERS:
+        kwargs, source = peer_hyperparameters(spec.name, env_id, budget)
+        return PEERS[spec.name], {**kwargs, **spec.overrides}, source
     kwargs, source = dcpu_hyperparameters(env_id)
     if spec.name == "mbpo":
         train_freq = int(kwargs.get("train_freq", 25))

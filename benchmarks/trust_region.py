@@ -69,6 +69,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     add_threads_argument(parser)
     parser.add_argument("--out", type=Path, default=None, help="default: benchmarks/results/trust_region_<env>.json")
     args = parser.parse_args(argv)
+    info = run_info("benchmarks.trust_region", argv)  # before the runs: the code they ran is the checkout's now
     set_threads(args.threads)
     runs = []
     for seed in args.seeds:
@@ -87,7 +88,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "seeds": args.seeds,
         "summary": pooled,
         "runs": runs,
-        **run_info("benchmarks.trust_region", argv),
+        **info,
     }
     write_json(args.out or RESULTS / f"trust_region_{args.env}.json", result)
     return result

@@ -29,8 +29,18 @@ def test_spec_parsing() -> None:
     for variant in ("greedy", "psrl", "ofu", "local-only", "conservative-only"):  # each builds a model
         algo_class, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
         algo_class("MlpPolicy", "Pendulum-v1", **kwargs, _init_setup_model=False)
+    for variant in ("greedy", "local-only"):  # equal compute: twice DCPU's updates and rollouts per procedure
+        _, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
+        assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (200, 2000)
+    _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
+    assert "gradient_steps" not in kwargs  # two procedures, as DCPU
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo"), "Pendulum-v1", 1000)
     assert (kwargs["exploration"], kwargs["gradient_steps"], kwargs["real_ratio"]) == ("greedy", 500, 0.05)
+    for peer, algo in (("tqc", "TQC"), ("crossq", "CrossQ")):
+        algo_class, kwargs, source = hyperparameters(AlgoSpec.parse(peer), "Pendulum-v1", 1000)
+        assert algo_class.__name__ == algo and f"hyperparams/{peer}.yml[Pendulum-v1]" in source
+        algo_class, kwargs, source = hyperparameters(AlgoSpec.parse(peer), "InvertedPendulum-v5", 1000)
+        assert kwargs == {"learning_starts": 1000} and "sb3-contrib defaults" in source
     with pytest.raises(ValueError, match="Unknown algorithm 'dcpo'"):
         AlgoSpec.parse("dcpo")
     with pytest.raises(ValueError, match="not key=value"):
