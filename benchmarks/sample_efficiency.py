@@ -11,9 +11,17 @@ in evaluations is subtracted. A uniformly random policy is evaluated on the same
 ``--workers 2`` runs two runs at a time, each pinned to its own core with ``--threads``
 torch threads; the JSON records which. ``--append`` adds runs to an existing experiment
 file (a run with the same label and seed is replaced), so that an experiment can be grown.
+
+``--checkpoint-dir DIR`` saves each run every ``--checkpoint-freq`` steps (the model, its
+replay buffer and the evaluation curve so far, each written atomically), and ``--resume``
+continues every run from its checkpoint: a run longer than a sitting is stopped (or
+killed) and continued later, losing at most one checkpoint interval. A resumed run restarts
+the episode it was in and draws new random numbers, so it is not bit for bit the run it
+would have been.
 """
 
 import argparse
+import hashlib
 import json
 import multiprocessing
 import os
@@ -31,6 +39,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sb3_dcpu.envs  # noqa: F401 (registers the sb3_dcpu/ task ids)
 from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import RESULTS, add_threads_argument, pyplot, run_info, set_threads, write_json
+from sb3_dcpu.reliability import atomic_write
 
 EVAL_SEED = 10_000
 
@@ -58,7 +67,13 @@ class EvalEvery(BaseCallback):
     """
 
     def __init__(
-        self, make_env: Any, freq: int, episodes: int, predict_kwargs: dict[str, Any] | None = None, tag: str = ""
+        self,
+        make_env: Any,
+        freq: int,
+        episodes: int,
+        predict_kwargs: dict[str, Any] | None = None,
+        tag: str = "",
+        checkpoint: "Checkpoint | None" = None,
     ) -> None:
         super().__init__()
         self.env = make_env()
@@ -66,18 +81,26 @@ class EvalEvery(BaseCallback):
         self.predict_kwargs = predict_kwargs or {}
         self.freq = freq
         self.episodes = episodes
+        self.checkpoint = checkpoint
         self.points: list[dict[str, float]] = []
         self.eval_seconds = 0.0
         self.start = 0.0
+        self.earlier_seconds = 0.0  # training seconds of the sittings before this one
 
     def _on_training_start(self) -> None:
-        self.start = time.perf_counter()
-        self._evaluate()
+        self.start = time.perf_counter() - self.earlier_seconds
+        if not self.points:  # a resumed run has its evaluation at this step already
+            self._evaluate()
 
     def _on_step(self) -> bool:
         if self.num_timesteps % self.freq == 0:
             self._evaluate()
+        if self.checkpoint is not None and self.num_timesteps % self.checkpoint.freq == 0:
+            self.checkpoint.save(self.model, self)
         return True
+
+    def train_seconds(self) -> float:
+        return time.perf_counter() - self.start - self.eval_seconds
 
     def _evaluate(self) -> None:
         started = time.perf_counter()
@@ -104,6 +127,55 @@ class EvalEvery(BaseCallback):
         )
 
 
+class Checkpoint:
+    """
+    Where one run is saved: ``model.zip``, ``replay_buffer.pkl`` and ``curve.json`` (the points,
+    the seconds so far), the curve written last so that it never names a step the model lacks.
+
+    :param folder: The run's own folder.
+    :param freq: Real steps between saves.
+    """
+
+    def __init__(self, folder: Path, freq: int) -> None:
+        self.folder = folder
+        self.freq = freq
+
+    @classmethod
+    def for_job(cls, job: dict[str, Any]) -> "Checkpoint | None":
+        if job.get("checkpoint_dir") is None:
+            return None
+        # A spec can hold any character: the folder is named by its digest.
+        digest = hashlib.sha1(job["spec"].encode()).hexdigest()[:12]
+        return cls(Path(job["checkpoint_dir"]) / f"{digest}_seed{job['seed']}", job["checkpoint_freq"])
+
+    def save(self, model: BaseAlgorithm, evaluator: "EvalEvery") -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        model.save(self.folder / "model.zip")
+        model.save_replay_buffer(self.folder / "replay_buffer.pkl")
+        curve = {
+            "steps": int(model.num_timesteps),
+            "points": evaluator.points,
+            "train_seconds": evaluator.train_seconds(),
+            "eval_seconds": evaluator.eval_seconds,
+        }
+        atomic_write(self.folder / "curve.json", lambda tmp: tmp.write_text(json.dumps(curve)))
+
+    def restore(self, algo_class: type[BaseAlgorithm], env: gym.Env, evaluator: "EvalEvery") -> BaseAlgorithm | None:
+        """The saved model with its replay buffer, the evaluator back at its saved curve; ``None`` if nothing is saved."""
+        path = self.folder / "curve.json"
+        if not path.exists():
+            return None
+        curve = json.loads(path.read_text())
+        model = algo_class.load(self.folder / "model.zip", env=env)
+        model.load_replay_buffer(self.folder / "replay_buffer.pkl")
+        if model.num_timesteps != curve["steps"]:
+            raise ValueError(f"{self.folder}: the model is at {model.num_timesteps} steps, its curve at {curve['steps']}.")
+        evaluator.points = curve["points"]
+        evaluator.earlier_seconds = curve["train_seconds"]
+        evaluator.eval_seconds = 0.0  # the earlier sittings' are out of earlier_seconds already
+        return model
+
+
 def make_env_factory(env_id: str, max_episode_steps: int | None) -> Any:
     def make() -> gym.Env:
         return gym.make(env_id, max_episode_steps=max_episode_steps) if max_episode_steps else gym.make(env_id)
@@ -118,18 +190,24 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     budget = spec.steps or job["steps"]
     algo_class, kwargs, source = hyperparameters(spec, job["env"], budget)
     make_env = make_env_factory(job["env"], job["max_episode_steps"])
-    model: BaseAlgorithm = algo_class("MlpPolicy", make_env(), seed=job["seed"], **kwargs)
+    checkpoint = Checkpoint.for_job(job)
     evaluator = EvalEvery(
         make_env,
         job["eval_freq"],
         job["eval_episodes"],
         {"use_planner": True} if spec.eval_planner else None,
         tag=f"{spec.label} seed {job['seed']}",
+        checkpoint=checkpoint,
     )
-    started = time.perf_counter()
-    model.learn(budget, callback=evaluator)
-    total = time.perf_counter() - started
-    if model.num_timesteps % job["eval_freq"] != 0:  # the last point at the end of the budget
+    model = checkpoint.restore(algo_class, make_env(), evaluator) if checkpoint and job.get("resume") else None
+    if model is None:
+        model = algo_class("MlpPolicy", make_env(), seed=job["seed"], **kwargs)
+    else:
+        print(f"{spec.label} seed {job['seed']}: resumed at {model.num_timesteps} steps", flush=True)
+    remaining = budget - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=evaluator, reset_num_timesteps=False)
+    if evaluator.points[-1]["steps"] != model.num_timesteps:  # the last point at the end of the budget
         evaluator._evaluate()
     record = {
         "label": spec.label,
@@ -140,7 +218,7 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         "hyperparameter_source": source,
         "torch_threads": th.get_num_threads(),
         "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "train_seconds": total - evaluator.eval_seconds,
+        "train_seconds": evaluator.points[-1]["train_seconds"],
         "points": evaluator.points,
     }
     timings = getattr(model, "timings", None)
@@ -215,7 +293,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     add_threads_argument(parser, per=" per run")
     parser.add_argument("--append", action="store_true", help="add the runs to an existing result file")
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
+    parser.add_argument("--checkpoint-dir", type=Path, default=None, help="save every run here, for --resume")
+    parser.add_argument("--checkpoint-freq", type=int, default=5000, help="real steps between saves")
+    parser.add_argument("--resume", action="store_true", help="continue each run from its checkpoint")
     args = parser.parse_args(argv)
+    if args.resume and args.checkpoint_dir is None:
+        parser.error("--resume needs --checkpoint-dir, the folder the runs were saved in")
+    if args.checkpoint_dir is not None and (args.checkpoint_freq < 1 or args.checkpoint_freq % args.eval_freq):
+        parser.error(f"--checkpoint-freq={args.checkpoint_freq} must be a positive multiple of --eval-freq={args.eval_freq}")
     # Taken before the runs: the code they ran is the checkout's at this moment.
     invocation = {**run_info("benchmarks.sample_efficiency", argv), "workers": args.workers, "threads": args.threads}
     for spec in args.algos:
@@ -232,6 +317,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "eval_episodes": args.eval_episodes,
             "max_episode_steps": args.max_episode_steps,
             "threads": args.threads,
+            "checkpoint_dir": None if args.checkpoint_dir is None else str(args.checkpoint_dir / experiment),
+            "checkpoint_freq": args.checkpoint_freq,
+            "resume": args.resume,
         }
         for seed in args.seeds
         for spec in args.algos

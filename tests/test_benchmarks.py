@@ -171,3 +171,30 @@ def test_the_committed_benchmark_page_is_what_the_report_generates(tmp_path: Pat
     assert regenerated.read_text() == committed.read_text(), (
         "benchmarks/README.md is not what `python -m benchmarks.report` writes: regenerate it."
     )
+
+
+def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    argv = ["--env", "Pendulum-v1", "--algos", f"dcpu:{TINY_DCPU}", "sac:learning_starts=50,batch_size=16"]
+    argv += ["--seeds", "0", "--steps", "150", "--eval-freq", "50", "--eval-episodes", "1", "--out-dir", str(tmp_path)]
+    argv += ["--experiment", "stopped", "--checkpoint-dir", str(tmp_path / "ckpt"), "--checkpoint-freq", "50"]
+    original = sample_efficiency.EvalEvery._on_step
+
+    def killed_at_125(self):
+        original(self)
+        if self.num_timesteps == 125:
+            raise KeyboardInterrupt  # the sitting ends between two checkpoints
+        return True
+
+    monkeypatch.setattr(sample_efficiency.EvalEvery, "_on_step", killed_at_125)
+    with pytest.raises(KeyboardInterrupt):
+        sample_efficiency.main(argv)
+    monkeypatch.setattr(sample_efficiency.EvalEvery, "_on_step", original)
+    result = sample_efficiency.main([*argv, "--resume"])
+    run = next(run for run in result["runs"] if run["algo"] == "DCPU")
+    # The first sitting's curve up to its last checkpoint (100 steps), then the resumed steps: no point twice.
+    assert [p["steps"] for p in run["points"]] == [0, 50, 100, 150] and run["steps"] == 150
+    times = [p["train_seconds"] for p in run["points"]]
+    assert times == sorted(times)
+    # A run already at its budget is not trained again.
+    again = sample_efficiency.main([*argv, "--resume"])
+    assert [r["points"] for r in again["runs"]] == [r["points"] for r in result["runs"]]
