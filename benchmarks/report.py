@@ -38,7 +38,7 @@ def monotonicity(points: list[dict[str, float]], threshold: float) -> tuple[floa
     reached), and the fraction of consecutive evaluations whose return drops.
     """
     returns = [p["return"] for p in points]
-    drops = [before - after for before, after in zip(returns, returns[1:])]
+    drops = [before - after for before, after in zip(returns[:-1], returns[1:], strict=True)]
     first = next((i for i, value in enumerate(returns) if value >= threshold), None)
     after = drops[first:] if first is not None else []
     largest = math.nan if first is None else max([0.0, *after])
@@ -167,8 +167,8 @@ def trust_region_table(result: dict[str, Any]) -> str:
         f"**How the trust regions bind** (`{result['algo']}` on {result['env']}, {result['steps']} steps, seeds "
         f"{' '.join(map(str, result['seeds']))}; every iteration's handed-on policy):",
         "",
-        "| procedure | iterations | KL above η | active (full step past η) | active ending at ≥ 0.5 η | median KL/η when active "
-        "| cut by the acceptance rule | median η |",
+        "| procedure | iterations | KL above η | active (full step past η) | active ending at ≥ 0.5 η "
+        "| median KL/η when active | cut by the acceptance rule | median η |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, summary in result["summary"].items():

@@ -39,7 +39,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sb3_dcpu.envs  # noqa: F401 (registers the sb3_dcpu/ task ids)
 from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import RESULTS, add_threads_argument, pyplot, run_info, set_threads, write_json
-from sb3_dcpu.reliability import atomic_write
+from sb3_dcpu.persistence import atomic_write
 
 EVAL_SEED = 10_000
 

@@ -22,7 +22,7 @@ from stable_baselines3.common.monitor import Monitor
 from benchmarks.algos import dcpu_model
 from benchmarks.common import RESULTS, add_threads_argument, run_info, set_threads, write_json
 from sb3_dcpu import DCPU
-from sb3_dcpu.planning import ModelPredictiveControl
+from sb3_dcpu.inner.planning import ModelPredictiveControl
 
 POPLIN_P = (
     "dcpu:inner_optimizer='mpc',mpc_search_space='parameters',mpc_population=32,mpc_elites=4,"

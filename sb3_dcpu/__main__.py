@@ -68,7 +68,8 @@ def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | N
     where = f"{len(runs)} runs in benchmarks/results/"
     if np.isfinite(median):
         return f"SAC first reached it after a median of {median:,.0f} env steps ({where})"
-    return f"most SAC runs had not reached it by the end of their budgets of up to {max(r['steps'] for r in runs):,} steps ({where})"
+    budget = max(run["steps"] for run in runs)
+    return f"most SAC runs had not reached it by the end of their budgets of up to {budget:,} steps ({where})"
 
 
 def main(argv: list[str] | None = None) -> None:

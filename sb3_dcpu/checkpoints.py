@@ -8,7 +8,7 @@ from typing import Any
 from stable_baselines3.common.type_aliases import GymEnv
 
 from sb3_dcpu.dcpu import DCPU
-from sb3_dcpu.reliability import remove_stale_temporaries
+from sb3_dcpu.persistence import remove_stale_temporaries
 
 
 def _checkpoints(folder: str | Path, name_prefix: str) -> list[tuple[int, Path]]:

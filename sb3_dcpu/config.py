@@ -21,7 +21,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES
-from sb3_dcpu.planning import SEARCH_SPACES
+from sb3_dcpu.inner.planning import SEARCH_SPACES
 from sb3_dcpu.policies import DCPUPolicy
 from sb3_dcpu.trust_regions import TrustRegion
 
@@ -92,9 +92,7 @@ def either(*rules: Rule) -> Rule:
 
 def sac_default(default: Any, why: str) -> Rule:
     """One of SAC's hyperparameters that DCPU accepts only at SAC's default value."""
-    return Rule(
-        lambda v: v == default and type(v) is type(default), f"{default!r}, its SAC default ({why})", Unsupported
-    )
+    return Rule(lambda v: v == default and type(v) is type(default), f"{default!r}, its SAC default ({why})", Unsupported)
 
 
 def _is_auto_ent_coef(value: Any) -> bool:

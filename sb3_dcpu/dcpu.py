@@ -13,7 +13,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, EvalCallback, ProgressBarCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -26,13 +26,15 @@ from sb3_dcpu.config import EXPLORATION_MODES, Unsupported, validate_hyperparame
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble, ModelType
 from sb3_dcpu.dynamics.reward import RewardFn, reward_fn_for
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
+from sb3_dcpu.envs.finite import VecCheckFinite
+from sb3_dcpu.guards import Snapshot
 from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
+from sb3_dcpu.inner.planning import DEFAULT_INIT_STD, ModelPredictiveControl
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
-from sb3_dcpu.planning import DEFAULT_INIT_STD, ModelPredictiveControl
+from sb3_dcpu.persistence import atomic_write, with_suffix
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
-from sb3_dcpu.reliability import Snapshot, VecCheckFinite, atomic_write, with_suffix
 from sb3_dcpu.rollouts import (
     ModelBuffer,
     ModelStepper,
@@ -100,6 +102,19 @@ def _torch_file_broken(archive: zipfile.ZipFile, name: str) -> bool:
             return member.testzip() is not None
     except zipfile.BadZipFile:
         return True
+
+
+def _check_eval_envs_alike(callback: BaseCallback) -> None:
+    """
+    Give every ``EvalCallback`` among ``callback``'s the finite-value check DCPU puts on its
+    training env: the evaluation then sees the same wrappers, and SB3 does not warn that the
+    two envs differ.
+    """
+    if isinstance(callback, CallbackList):
+        for child in callback.callbacks:
+            _check_eval_envs_alike(child)
+    elif isinstance(callback, EvalCallback) and not is_vecenv_wrapped(callback.eval_env, VecCheckFinite):
+        callback.eval_env = VecCheckFinite(callback.eval_env)
 
 
 class DCPU(OffPolicyAlgorithm):
@@ -639,19 +654,22 @@ class DCPU(OffPolicyAlgorithm):
         capacity = self.rollout_batch_size * max_length * self.model_buffer_iterations
         self.local_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
         self.conservative_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
-        self.planner = ModelPredictiveControl(
-            self.dynamics,
-            horizon=self.mpc_horizon,
-            population=self.mpc_population,
-            elites=self.mpc_elites,
-            iterations=self.mpc_iterations,
-            init_std=DEFAULT_INIT_STD[self.mpc_search_space] if self.mpc_init_std is None else self.mpc_init_std,
-            search_space=self.mpc_search_space,
-            gamma=self.gamma,
-            reward_fn=self.reward_fn,
-            termination_fn=self.termination_fn,  # type: ignore[arg-type]
-            unscale_action=self._unscale_action,
-        )
+        # The planner of the mpc back end (its learners distil it; predict and learn can act with it).
+        self.planner: ModelPredictiveControl | None = None
+        if self.inner_optimizer == "mpc":
+            self.planner = ModelPredictiveControl(
+                self.dynamics,
+                horizon=self.mpc_horizon,
+                population=self.mpc_population,
+                elites=self.mpc_elites,
+                iterations=self.mpc_iterations,
+                init_std=DEFAULT_INIT_STD[self.mpc_search_space] if self.mpc_init_std is None else self.mpc_init_std,
+                search_space=self.mpc_search_space,
+                gamma=self.gamma,
+                reward_fn=self.reward_fn,  # type: ignore[arg-type]
+                termination_fn=self.termination_fn,  # type: ignore[arg-type]
+                unscale_action=self._unscale_action,
+            )
         self._planning_in_learn = False
         low = th.as_tensor(self.action_space.low, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
         high = th.as_tensor(self.action_space.high, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
@@ -730,6 +748,7 @@ class DCPU(OffPolicyAlgorithm):
         if progress_bar:
             callback = CallbackList([callback, ProgressBarCallback()])
         callback = CallbackList([callback, self.local_trust_region, self.conservative_trust_region])
+        _check_eval_envs_alike(callback)
         callback.init_callback(self)
         return callback
 
@@ -788,6 +807,7 @@ class DCPU(OffPolicyAlgorithm):
         self.policy.set_training_mode(False)
         obs_tensor, vectorized = self.policy.obs_to_tensor(observation)
         assert isinstance(obs_tensor, th.Tensor)  # DCPU accepts only Box observations
+        assert self.planner is not None  # inner_optimizer="mpc", checked above
         with self._timed("planner"):
             plan = self.planner.plan(self.policy.actor, obs_tensor.float(), "ensemble")
         self.planner_steps += plan.actions.shape[0]
@@ -999,6 +1019,7 @@ class DCPU(OffPolicyAlgorithm):
                 own_states, omega = rollouts.states, rollouts.disagreement
         learner.trust_region.observe_uncertainty(omega)
         if isinstance(learner, ConstrainedDistillation):
+            assert self.planner is not None  # built for the mpc back end
             with self._timed(f"{learner.name}_planning"):
                 plan = self.planner.plan(actor, self._sample_real(self.mpc_plan_states).observations, mode, member)
         with self._timed(f"{learner.name}_updates"):

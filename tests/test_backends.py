@@ -5,7 +5,7 @@ import pytest
 import torch as th
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.planning import SEARCH_SPACES, ModelPredictiveControl, cem
+from sb3_dcpu.inner.planning import SEARCH_SPACES, ModelPredictiveControl, cem
 from sb3_dcpu.rollouts import ModelStepper
 
 

@@ -7,7 +7,6 @@ import warnings
 import zipfile
 
 import gymnasium as gym
-
 import numpy as np
 import pytest
 import torch as th
@@ -186,7 +185,11 @@ def test_eval_and_checkpoint_callbacks(tiny_kwargs, tmp_path, inner_optimizer):
         best_model_save_path=str(tmp_path),
     )
     checkpoint = CheckpointCallback(save_freq=75, save_path=str(tmp_path), save_replay_buffer=True)
-    model.learn(150, callback=[eval_callback, checkpoint])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model.learn(150, callback=[eval_callback, checkpoint])
+    # The evaluation env gets the training env's finite-value check: SB3 sees the same type.
+    assert not [w for w in caught if "not of the same type" in str(w.message)]
     assert len(np.load(tmp_path / "evaluations.npz")["timesteps"]) == 3
     assert (tmp_path / "best_model.zip").exists()
     assert (tmp_path / "rl_model_150_steps.zip").exists()

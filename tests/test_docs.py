@@ -12,7 +12,7 @@ def test_readme_is_short_and_starts_with_the_two_commands():
     assert len(text) < 10_000
     block = text.split("```bash\n", 1)[1].split("```", 1)[0].splitlines()
     assert block == [
-        'pip install torch==2.13.0 -e . && python -m sb3_dcpu',
+        "pip install torch==2.13.0 -e . && python -m sb3_dcpu",
         'pip install torch==2.13.0 -e ".[tests]" && python -m pytest',
     ]
 

@@ -114,7 +114,8 @@ def test_ofu_entropy_covers_the_real_action_only(tiny_kwargs):
     mean, log_std = th.randn(8, 4), 0.3 * th.randn(8, 4)
     gaussian = mean + log_std.exp() * th.randn(8, 4)
     sb3 = SquashedDiagGaussianDistribution(1).proba_distribution(mean[:, :1], log_std[:, :1])
-    th.testing.assert_close(squashed_log_prob(mean, log_std, gaussian, 1), sb3.log_prob(th.tanh(gaussian[:, :1]), gaussian[:, :1]))
+    first = gaussian[:, :1]
+    th.testing.assert_close(squashed_log_prob(mean, log_std, gaussian, 1), sb3.log_prob(th.tanh(first), first))
     full = SquashedDiagGaussianDistribution(4).proba_distribution(mean, log_std)
     th.testing.assert_close(squashed_log_prob(mean, log_std, gaussian), full.log_prob(th.tanh(gaussian), gaussian))
 

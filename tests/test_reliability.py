@@ -20,7 +20,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_dcpu import DCPU
 from sb3_dcpu.checkpoints import latest_checkpoint, resume
-from sb3_dcpu.reliability import VecCheckFinite
+from sb3_dcpu.envs.finite import VecCheckFinite
 
 ENV_ID = "Pendulum-v1"
 OBS = np.random.default_rng(0).uniform(-1, 1, size=(8, 3)).astype(np.float32)
@@ -286,7 +286,7 @@ def run_documented_snippet(page: str, marker: str, edits: dict[str, str], tiny_k
 
 
 def test_the_resume_snippet_runs_as_written(tiny_kwargs, tmp_path, monkeypatch):
-    edits = {'seed=0)': "seed=0, **TINY)", "20_000": "300", "CheckpointCallback(1_000,": "CheckpointCallback(100,"}
+    edits = {"seed=0)": "seed=0, **TINY)", "20_000": "300", "CheckpointCallback(1_000,": "CheckpointCallback(100,"}
     namespace = run_documented_snippet("docs/reliability.md", "resume(", edits, tiny_kwargs, tmp_path, monkeypatch)
     assert namespace["model"].num_timesteps == 300
 
@@ -342,8 +342,10 @@ def test_set_parameters_with_a_mismatched_file_changes_nothing(tiny_kwargs, tmp_
     model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
     other = DCPU("MlpPolicy", ENV_ID, seed=1, **{**tiny_kwargs, "model_hidden_sizes": (16,)})
     other.save(tmp_path / "other")  # its policy fits this model, its dynamics model does not
-    before = {name: {k: v.clone() for k, v in state.items() if isinstance(v, th.Tensor)} for name, state in
-              model.get_parameters().items()}
+    before = {
+        name: {k: v.clone() for k, v in state.items() if isinstance(v, th.Tensor)}
+        for name, state in model.get_parameters().items()
+    }
     with pytest.raises(RuntimeError, match="DynamicsEnsemble"):
         model.set_parameters(str(tmp_path / "other.zip"))
     after = model.get_parameters()
@@ -411,7 +413,8 @@ def test_target_critics_copy_batch_norm_statistics(tiny_kwargs):
     policy_kwargs = dict(net_arch=[32], features_extractor_class=BatchNormExtractor)
     model = DCPU("MlpPolicy", ENV_ID, seed=0, tau=0.0, **{**tiny_kwargs, "policy_kwargs": policy_kwargs})
     model.learn(100)
-    for critic, target in ((model.policy.critic, model.policy.critic_target), (model.policy.critic_q, model.policy.critic_q_target)):
+    policy = model.policy
+    for critic, target in ((policy.critic, policy.critic_target), (policy.critic_q, policy.critic_q_target)):
         running_mean = critic.features_extractor.batch_norm.running_mean
         assert not th.equal(running_mean, th.zeros_like(running_mean))
         th.testing.assert_close(target.features_extractor.batch_norm.running_mean, running_mean)

@@ -39,7 +39,9 @@ def test_known_reward_matches_the_env(name):
         obs = next_obs
         if terminated or truncated:
             obs, _ = env.reset()
-    obs_t, actions, next_obs_t, rewards = (th.as_tensor(np.array(column), dtype=th.float64) for column in zip(*rows))
+    obs_t, actions, next_obs_t, rewards = (
+        th.as_tensor(np.array(column), dtype=th.float64) for column in zip(*rows, strict=True)
+    )
     predicted = REWARD_FNS[name](obs_t, actions, next_obs_t)
     assert predicted.shape == rewards.shape
     assert float((predicted - rewards).abs().max()) <= 1e-5

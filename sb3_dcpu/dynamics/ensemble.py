@@ -157,7 +157,6 @@ class DynamicsEnsemble(nn.Module):
         elites = self.elite_indices
         mean = all_mean[elites]
         center = mean.mean(dim=0)
-        scale = self.calibration_scale
         disagreement = self.confidence_width(mean)
         batch = obs.shape[0]
         rows = th.arange(batch, device=obs.device)

@@ -6,7 +6,7 @@ import torch as th
 from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl
-from sb3_dcpu.reliability import evaluating
+from sb3_dcpu.guards import evaluating
 from sb3_dcpu.trust_regions import TrustRegion
 
 

@@ -9,9 +9,9 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.guards import Snapshot, all_finite, frozen
 from sb3_dcpu.inner.base import EntropyRegularized
 from sb3_dcpu.policies import ValueNetwork
-from sb3_dcpu.reliability import Snapshot, all_finite, frozen
 from sb3_dcpu.rollouts import ModelStepper
 from sb3_dcpu.trust_regions import TrustRegion
 

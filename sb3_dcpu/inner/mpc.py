@@ -4,9 +4,9 @@ import torch as th
 from stable_baselines3.common.logger import Logger
 
 from sb3_dcpu.distributions import diag_gaussian_kl, gaussian_log_prob
+from sb3_dcpu.guards import Snapshot, all_finite
 from sb3_dcpu.inner.base import InnerOptimizer
-from sb3_dcpu.planning import Plan
-from sb3_dcpu.reliability import Snapshot, all_finite
+from sb3_dcpu.inner.planning import Plan
 
 # Planned actions on the bounds would have an infinite pre-tanh value.
 _TANH_BOUND = 1.0 - 1e-4

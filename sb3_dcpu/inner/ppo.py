@@ -7,9 +7,9 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl, gaussian_log_prob
+from sb3_dcpu.guards import Snapshot, all_finite
 from sb3_dcpu.inner.base import InnerOptimizer
 from sb3_dcpu.policies import ValueNetwork
-from sb3_dcpu.reliability import Snapshot, all_finite
 from sb3_dcpu.rollouts import Trajectories
 from sb3_dcpu.trust_regions import TrustRegion
 

@@ -12,9 +12,9 @@ from stable_baselines3.sac.policies import Actor
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl, sample_squashed, squashed_log_prob
+from sb3_dcpu.guards import Snapshot, all_finite, frozen
 from sb3_dcpu.inner.base import EntropyRegularized
 from sb3_dcpu.policies import EnsembleCritic
-from sb3_dcpu.reliability import Snapshot, all_finite, frozen
 from sb3_dcpu.trust_regions import TrustRegion
 
 
