@@ -4,7 +4,7 @@ import io
 import pathlib
 import time
 import zipfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
 
@@ -28,6 +28,7 @@ from sb3_dcpu.dynamics.reward import RewardFn, reward_fn_for
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
 from sb3_dcpu.envs.finite import VecCheckFinite
 from sb3_dcpu.guards import Snapshot
+from sb3_dcpu.inner.base import InnerOptimizer, Procedure
 from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
 from sb3_dcpu.inner.planning import DEFAULT_INIT_STD, ModelPredictiveControl
@@ -35,19 +36,10 @@ from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
 from sb3_dcpu.persistence import atomic_write, with_suffix
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
-from sb3_dcpu.rollouts import (
-    ModelBuffer,
-    ModelStepper,
-    RolloutLength,
-    branched_rollouts,
-    concat_samples,
-    imagined_trajectories,
-    rollout_length_at,
-)
-from sb3_dcpu.trust_regions import TrustRegionSpec, make_trust_region
+from sb3_dcpu.rollouts import ModelBuffer, ModelStepper, RolloutLength, max_rollout_length, rollout_length_at
+from sb3_dcpu.trust_regions import TrustRegion, TrustRegionSpec, make_trust_region
 
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
-Learner = ConstrainedSAC | ConstrainedPPO | ConstrainedBPTT | ConstrainedDistillation
 
 
 def _read_model_zip(path: pathlib.Path, custom_objects: dict[str, Any] | None) -> dict[str, Any]:
@@ -560,9 +552,8 @@ class DCPU(OffPolicyAlgorithm):
         super()._setup_model()
         self._create_aliases()
         action_dim = int(self.action_space.shape[0])  # type: ignore[index]
-        # The learners act in (a, u) for OFU: their buffers include u; the entropy (bonus and
-        # target) covers the real action alone, so that it does not dilute the optimism in u.
-        learner_action_dim = action_dim + self.policy.hallucination_dim
+        # OFU's learners act in (a, u); the entropy (bonus and target) covers the real action
+        # alone, so that it does not dilute the optimism in u.
         if self.target_entropy == "auto":
             self.target_entropy = -float(action_dim)
         self.target_entropy = float(self.target_entropy)
@@ -585,75 +576,10 @@ class DCPU(OffPolicyAlgorithm):
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
         self.local_trust_region.setup("local", self.device, self.dual_learning_rate)
-        # greedy, psrl and ofu log their single update under their own name.
-        update_name = "conservative" if self.exploration == "dcpu" else self.exploration
-        self.conservative_trust_region.setup(update_name, self.device, self.dual_learning_rate)
+        self.conservative_trust_region.setup(
+            "conservative" if self.exploration == "dcpu" else self.exploration, self.device, self.dual_learning_rate
+        )
 
-        policy = self.policy
-        # greedy/psrl/ofu: the KL to pi_{t-1} is only logged (how far one iteration moves).
-        conservative_reference = policy.actor_q if self.exploration == "dcpu" else policy.actor_prev
-        self.local_learner: Learner
-        self.conservative_learner: Learner
-        # SAC and BPTT both maximize a soft return, with one entropy coefficient per procedure.
-        entropy_kwargs: dict[str, Any] = dict(
-            target_entropy=self.target_entropy, ent_coef=self.ent_coef, learning_rate=self.lr_schedule(1), device=self.device
-        )
-        if self.inner_optimizer == "sac":
-            sac_kwargs: dict[str, Any] = dict(gamma=self.gamma, tau=self.tau, entropy_dims=action_dim, **entropy_kwargs)
-            self.local_learner = ConstrainedSAC(
-                "local",
-                policy.actor_q,
-                policy.actor_prev,
-                policy.critic_q,
-                policy.critic_q_target,
-                self.local_trust_region,
-                **sac_kwargs,
-            )
-            self.conservative_learner = ConstrainedSAC(
-                update_name,
-                policy.actor,
-                conservative_reference,
-                policy.critic,
-                policy.critic_target,
-                self.conservative_trust_region,
-                **sac_kwargs,
-            )
-        elif self.inner_optimizer == "bptt":
-            bptt_kwargs: dict[str, Any] = dict(
-                gamma=self.gamma, horizon=self.bptt_horizon, max_grad_norm=self.bptt_max_grad_norm, **entropy_kwargs
-            )
-            self.local_learner = ConstrainedBPTT(
-                "local", policy.actor_q, policy.actor_prev, policy.value_q, self.local_trust_region, **bptt_kwargs
-            )
-            self.conservative_learner = ConstrainedBPTT(
-                update_name, policy.actor, conservative_reference, policy.value, self.conservative_trust_region, **bptt_kwargs
-            )
-        elif self.inner_optimizer == "mpc":
-            self.local_learner = ConstrainedDistillation("local", policy.actor_q, policy.actor_prev, self.local_trust_region)
-            self.conservative_learner = ConstrainedDistillation(
-                update_name, policy.actor, conservative_reference, self.conservative_trust_region
-            )
-        else:
-            ppo_kwargs: dict[str, Any] = dict(
-                gamma=self.gamma,
-                gae_lambda=self.ppo_gae_lambda,
-                clip_range=self.ppo_clip_range,
-                ent_coef=self.ppo_ent_coef,
-                vf_coef=self.ppo_vf_coef,
-                max_grad_norm=self.ppo_max_grad_norm,
-            )
-            self.local_learner = ConstrainedPPO(
-                "local", policy.actor_q, policy.actor_prev, policy.value_q, self.local_trust_region, **ppo_kwargs
-            )
-            self.conservative_learner = ConstrainedPPO(
-                update_name, policy.actor, conservative_reference, policy.value, self.conservative_trust_region, **ppo_kwargs
-            )
-        max_length = (
-            rollout_length_at(self.rollout_length, 0) if isinstance(self.rollout_length, int) else max(self.rollout_length[2:])
-        )
-        capacity = self.rollout_batch_size * max_length * self.model_buffer_iterations
-        self.local_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
-        self.conservative_buffer = ModelBuffer(capacity, obs_dim, learner_action_dim, self.device)
         # The planner of the mpc back end (its learners distil it; predict and learn can act with it).
         self.planner: ModelPredictiveControl | None = None
         if self.inner_optimizer == "mpc":
@@ -670,10 +596,63 @@ class DCPU(OffPolicyAlgorithm):
                 termination_fn=self.termination_fn,  # type: ignore[arg-type]
                 unscale_action=self._unscale_action,
             )
+        # greedy, psrl and ofu log their single update under their own name; the KL to
+        # pi_{t-1} of their unconstrained update is only logged (how far one iteration moves).
+        update_name = "conservative" if self.exploration == "dcpu" else self.exploration
+        policy = self.policy
+        conservative_reference = policy.actor_q if self.exploration == "dcpu" else policy.actor_prev
+        self.local_learner = self._make_learner("local", policy.actor_q, policy.actor_prev, self.local_trust_region, True)
+        self.conservative_learner = self._make_learner(
+            update_name, policy.actor, conservative_reference, self.conservative_trust_region, False
+        )
         self._planning_in_learn = False
         low = th.as_tensor(self.action_space.low, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
         high = th.as_tensor(self.action_space.high, dtype=th.float32, device=self.device)  # type: ignore[attr-defined]
         self._action_low, self._action_high = low, high
+
+    def _make_learner(self, name: str, actor: Any, reference: Any, trust_region: TrustRegion, local: bool) -> InnerOptimizer:
+        """
+        The back end's learner of one procedure: ``local`` is the locally greedy update's (the
+        ``*_q`` networks), else the conservative one's (the executed policy's networks).
+        """
+        policy = self.policy
+        # SAC and BPTT both maximize a soft return, with one entropy coefficient per procedure.
+        entropy: dict[str, Any] = dict(
+            target_entropy=self.target_entropy, ent_coef=self.ent_coef, learning_rate=self.lr_schedule(1), device=self.device
+        )
+        if self.inner_optimizer == "sac":
+            obs_dim, action_dim = int(self.observation_space.shape[0]), int(self.action_space.shape[0])  # type: ignore[index]
+            capacity = self.rollout_batch_size * max_rollout_length(self.rollout_length) * self.model_buffer_iterations
+            buffer = ModelBuffer(capacity, obs_dim, action_dim + policy.hallucination_dim, self.device)
+            critic, target = (policy.critic_q, policy.critic_q_target) if local else (policy.critic, policy.critic_target)
+            return ConstrainedSAC(
+                name, actor, reference, critic, target, trust_region, gamma=self.gamma, tau=self.tau, buffer=buffer,
+                real_ratio=self.real_ratio, hallucination_dim=policy.hallucination_dim, entropy_dims=action_dim, **entropy,
+            )  # fmt: skip
+        if self.inner_optimizer == "mpc":
+            assert self.planner is not None
+            return ConstrainedDistillation(name, actor, reference, trust_region, self.planner, self.mpc_plan_states)
+        value = policy.value_q if local else policy.value
+        if self.inner_optimizer == "bptt":
+            return ConstrainedBPTT(
+                name, actor, reference, value, trust_region, gamma=self.gamma, horizon=self.bptt_horizon,
+                max_grad_norm=self.bptt_max_grad_norm, **entropy,
+            )  # fmt: skip
+        return ConstrainedPPO(
+            name, actor, reference, value, trust_region, gamma=self.gamma, gae_lambda=self.ppo_gae_lambda,
+            clip_range=self.ppo_clip_range, ent_coef=self.ppo_ent_coef, vf_coef=self.ppo_vf_coef,
+            max_grad_norm=self.ppo_max_grad_norm,
+        )  # fmt: skip
+
+    @property
+    def local_buffer(self) -> ModelBuffer | None:
+        """The locally greedy update's model buffer (``None`` but with the SAC back end, which keeps one)."""
+        return getattr(self.local_learner, "buffer", None)
+
+    @property
+    def conservative_buffer(self) -> ModelBuffer | None:
+        """The conservative exploration update's model buffer (``None`` but with the SAC back end)."""
+        return getattr(self.conservative_learner, "buffer", None)
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -691,8 +670,6 @@ class DCPU(OffPolicyAlgorithm):
             "conservative_trust_region",
             "local_learner",
             "conservative_learner",
-            "local_buffer",
-            "conservative_buffer",
             "planner",
             "_action_low",
             "_action_high",
@@ -972,20 +949,13 @@ class DCPU(OffPolicyAlgorithm):
         return self._action_low + 0.5 * (actions + 1.0) * (self._action_high - self._action_low)
 
     def _improve(
-        self,
-        learner: Learner,
-        buffer: ModelBuffer,
-        mode: str,
-        gradient_steps: int,
-        batch_size: int,
-        member: int | None = None,
+        self, learner: InnerOptimizer, mode: str, gradient_steps: int, batch_size: int, member: int | None = None
     ) -> float:
         """
-        One procedure: model rollouts of ``learner``'s actor from real states (the procedure's own
-        states, where its trust region is measured), its updates, then the trust region enforced
-        on the policy it hands on.
+        One procedure: the learner's own model data and updates, then its policy handed on
+        through the trust region, measured on the procedure's own states.
 
-        :return: The width of the ensemble's confidence set along the rollouts (omega).
+        :return: The width of the ensemble's confidence set along the procedure's rollouts (omega).
         """
         stepper = ModelStepper(
             self.dynamics,
@@ -998,41 +968,17 @@ class DCPU(OffPolicyAlgorithm):
             beta=self.ofu_beta,
             epistemic=self.ofu_sigma == "epistemic",
         )
-        actor = learner.actor
-        if isinstance(learner, ConstrainedBPTT):
-            length = self.bptt_horizon
-        elif isinstance(learner, ConstrainedDistillation):
-            length = self.mpc_horizon
-        else:
-            length = rollout_length_at(self.rollout_length, self.num_timesteps)
-        self.logger.record("model/rollout_length", length)
-        start_obs = self._sample_real(self.rollout_batch_size).observations
-        # The actor is still the procedure's reference here: eq. 8's states are those pi_{t-1}
-        # visits under the mean model, eq. 9's those of q_t under the ensemble.
-        with self._timed(f"{learner.name}_rollouts"):
-            if isinstance(learner, ConstrainedPPO):
-                trajectories = imagined_trajectories(stepper, actor, start_obs, length)
-                own_states, omega = trajectories.observations[trajectories.valid], trajectories.disagreement
-            else:
-                data = buffer if isinstance(learner, ConstrainedSAC) else None
-                rollouts = branched_rollouts(stepper, lambda obs: actor(obs, deterministic=False), start_obs, length, data)
-                own_states, omega = rollouts.states, rollouts.disagreement
-        learner.trust_region.observe_uncertainty(omega)
-        if isinstance(learner, ConstrainedDistillation):
-            assert self.planner is not None  # built for the mpc back end
-            with self._timed(f"{learner.name}_planning"):
-                plan = self.planner.plan(actor, self._sample_real(self.mpc_plan_states).observations, mode, member)
-        with self._timed(f"{learner.name}_updates"):
-            if isinstance(learner, ConstrainedBPTT):
-                diverged = learner.update(
-                    stepper, lambda: self._sample_real(batch_size).observations, gradient_steps, self.logger
-                )
-            elif isinstance(learner, ConstrainedDistillation):
-                diverged = learner.update(plan, gradient_steps, batch_size, self.logger)
-            elif isinstance(learner, ConstrainedPPO):
-                diverged = learner.update(trajectories, gradient_steps, batch_size, self.logger)
-            else:
-                diverged = learner.update(self._batch_sampler(buffer, batch_size), gradient_steps, self.logger)
+        procedure = Procedure(
+            stepper,
+            self._sample_real,
+            self.rollout_batch_size,
+            rollout_length_at(self.rollout_length, self.num_timesteps),
+            gradient_steps,
+            batch_size,
+            self.logger,
+            self._timed,
+        )
+        diverged, own_states, omega = learner.improve(procedure)
         self._record_divergence(f"the {learner.name} policy update", diverged)
         if self.kl_backtracks and not diverged and len(own_states):
             handed_on = learner.enforce_trust_region(own_states, self.kl_backtracks)
@@ -1068,21 +1014,6 @@ class DCPU(OffPolicyAlgorithm):
         batch = self.replay_buffer.sample(n)
         return batch._replace(observations=batch.observations.float(), next_observations=batch.next_observations.float())
 
-    def _batch_sampler(self, buffer: ModelBuffer, batch_size: int) -> Callable[[], ReplayBufferSamples]:
-        n_real = int(round(self.real_ratio * batch_size))
-
-        pad = self.policy.hallucination_dim
-
-        def sample() -> ReplayBufferSamples:
-            real = self._sample_real(n_real)
-            if pad:  # real transitions happened with no hallucinated control: u = 0
-                real = real._replace(actions=th.cat([real.actions, real.actions.new_zeros(n_real, pad)], dim=1))
-            if n_real == batch_size:
-                return real
-            return concat_samples(real, buffer.sample(batch_size - n_real))
-
-        return sample
-
     def _psrl_draw(self) -> int:
         """
         PSRL's Thompson sampling (Osband et al. 2013): one elite member, a sample of the
@@ -1093,7 +1024,7 @@ class DCPU(OffPolicyAlgorithm):
         if self.psrl_member is None:
             elites = self.dynamics.elite_indices.cpu().numpy()
             self.psrl_member = int(elites[np.random.randint(len(elites))])
-            self.conservative_buffer.clear()
+            self.conservative_learner.forget()
         self.logger.record("psrl/member", self.psrl_member)
         return self.psrl_member
 
@@ -1125,7 +1056,7 @@ class DCPU(OffPolicyAlgorithm):
             # Locally greedy update: q starts from pi_{t-1}, under the mean model.
             policy.hand_on(policy.actor, policy.actor_q)
             if self.local_update:
-                self._improve(self.local_learner, self.local_buffer, "mean", gradient_steps, batch_size)
+                self._improve(self.local_learner, "mean", gradient_steps, batch_size)
             # Conservative exploration update: pi starts from q_t, under the ensemble.
             policy.hand_on(policy.actor_q, policy.actor)
             mode, member = "ensemble", None
@@ -1136,14 +1067,13 @@ class DCPU(OffPolicyAlgorithm):
         else:  # ofu: the actor's u picks the next state inside the confidence set
             mode, member = "optimistic", None
         if self._runs_conservative_update:
-            self.rollout_disagreement = self._improve(
-                self.conservative_learner, self.conservative_buffer, mode, gradient_steps, batch_size, member
-            )
+            self.rollout_disagreement = self._improve(self.conservative_learner, mode, gradient_steps, batch_size, member)
             self.logger.record("model/omega", self.rollout_disagreement)
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if self.planner_steps:
             self.logger.record("mpc/planner_ms_per_step", 1e3 * self.timings["planner"] / self.planner_steps)
-        self.logger.record("model/local_buffer_size", self.local_buffer.size)
-        self.logger.record("model/conservative_buffer_size", self.conservative_buffer.size)
+        for name, buffer in (("local", self.local_buffer), ("conservative", self.conservative_buffer)):
+            if buffer is not None:
+                self.logger.record(f"model/{name}_buffer_size", buffer.size)

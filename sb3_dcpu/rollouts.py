@@ -83,6 +83,11 @@ def rollout_length_at(schedule: RolloutLength, num_timesteps: int) -> int:
     return int(round(low + fraction * (high - low)))
 
 
+def max_rollout_length(schedule: RolloutLength) -> int:
+    """The longest rollout ``schedule`` asks for (what a model buffer must make room for)."""
+    return schedule if isinstance(schedule, int) else max(schedule[2:])
+
+
 class ModelTransition(NamedTuple):
     next_obs: th.Tensor
     rewards: th.Tensor

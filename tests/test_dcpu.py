@@ -26,7 +26,7 @@ def make_model(kwargs, env=ENV_ID, **extra):
     return DCPU("MlpPolicy", env, seed=0, **{**kwargs, **extra})
 
 
-SAC_KEYS = ["local/critic_loss", "local/ent_coef", "conservative/critic_loss"]
+SAC_KEYS = ["local/critic_loss", "local/ent_coef", "conservative/critic_loss", "model/local_buffer_size"]
 PPO_KEYS = ["local/value_loss", "local/clip_fraction", "conservative/value_loss", "conservative/clip_fraction"]
 BPTT_KEYS = ["local/model_return", "local/value_loss", "local/grad_norm", "local/ent_coef", "conservative/model_return"]
 MPC_KEYS = ["local/bc_loss", "conservative/bc_loss", "mpc/planner_ms_per_step", "time/conservative_planning_s"]
@@ -39,8 +39,7 @@ INNER_OPTIMIZERS = ["sac", "ppo", "bptt", "mpc"]
 def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, specific_keys):
     from stable_baselines3.common.logger import configure
 
-    # The line search on every back end (bptt's default skips it).
-    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, kl_backtracks=10)
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(420, log_interval=1)
     obs = model.get_env().reset()
@@ -53,7 +52,6 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, s
         "model/holdout_loss",
         "model/omega",
         "model/rollout_length",
-        "model/local_buffer_size",
         "local/kl",
         "local/lambda",
         "local/eta",
@@ -240,7 +238,11 @@ def test_float64_observations_of_mujoco_tasks(tiny_kwargs, inner_optimizer):
     model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer)
     model.learn(100)
     assert model.termination_fn.__name__ == "inverted_pendulum_termination"
-    assert model.dynamics.fitted and model.conservative_buffer.observations.dtype == th.float32
+    assert model.dynamics.fitted
+    if inner_optimizer == "sac":  # the back end that keeps model transitions
+        assert model.conservative_buffer.observations.dtype == th.float32
+    else:
+        assert model.conservative_buffer is None
 
 
 def test_set_env_checks_spaces_and_n_envs(tiny_kwargs):

@@ -147,11 +147,11 @@ def test_ctrl_c_leaves_a_model_that_saves_loads_and_trains(tiny_kwargs, tmp_path
 
 def test_a_transient_divergence_restores_the_last_good_weights(tiny_kwargs):
     model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
-    original = model._batch_sampler
+    original = model.local_learner.batch_sampler
     poisoned = []
 
-    def sampler(buffer, batch_size):
-        sample = original(buffer, batch_size)
+    def sampler(sample_real, batch_size):
+        sample = original(sample_real, batch_size)
         if poisoned:
             return sample
         poisoned.append(1)
@@ -164,7 +164,7 @@ def test_a_transient_divergence_restores_the_last_good_weights(tiny_kwargs):
 
         return poisoned_sample
 
-    model._batch_sampler = sampler
+    model.local_learner.batch_sampler = sampler
     model.learn(150)
     assert model.divergences == 1
     assert model.num_timesteps == 150
@@ -301,18 +301,18 @@ def test_the_readme_quick_start_runs_as_written(tiny_kwargs, tmp_path, monkeypat
 def test_a_policy_that_never_updates_is_caught_whatever_the_model_fit_does(tiny_kwargs):
     # Every policy batch has a NaN reward, while the model fits (every iteration) succeed.
     model = DCPU("MlpPolicy", ENV_ID, seed=0, max_divergences=3, **{**tiny_kwargs, "model_train_freq": 25})
-    original = model._batch_sampler
+    for learner in (model.local_learner, model.conservative_learner):
 
-    def poisoned_sampler(buffer, batch_size):
-        sample = original(buffer, batch_size)
+        def poisoned_sampler(sample_real, batch_size, original=learner.batch_sampler):
+            sample = original(sample_real, batch_size)
 
-        def poisoned():
-            batch = sample()
-            return batch._replace(rewards=batch.rewards * np.nan)
+            def poisoned():
+                batch = sample()
+                return batch._replace(rewards=batch.rewards * np.nan)
 
-        return poisoned
+            return poisoned
 
-    model._batch_sampler = poisoned_sampler
+        learner.batch_sampler = poisoned_sampler
     with pytest.raises(RuntimeError, match="3 times in a row in the local policy update"):
         model.learn(500)
     assert model.num_timesteps < 200

@@ -1,13 +1,49 @@
-"""What the inner optimizers share: the actor each improves, its trust region and, for SAC and BPTT, the entropy bonus."""
+"""What the inner optimizers share: one ``improve`` per procedure, the actor each improves, its trust
+region and, for SAC and BPTT, the entropy bonus."""
 
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch as th
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.guards import evaluating
+from sb3_dcpu.rollouts import ModelBuffer, ModelStepper, Rollouts, branched_rollouts
 from sb3_dcpu.trust_regions import TrustRegion
+
+
+@dataclass
+class Procedure:
+    """What DCPU gives a learner for one procedure of one iteration."""
+
+    stepper: ModelStepper
+    """The model transition of the procedure's mode (mean model, ensemble, a member, optimistic)."""
+    sample_real: Callable[[int], ReplayBufferSamples]
+    """``n`` real transitions, in float32."""
+    rollout_batch_size: int
+    rollout_length: int
+    """The model rollout length now (the Dyna back ends'; BPTT and MPC have horizons of their own)."""
+    gradient_steps: int
+    batch_size: int
+    logger: Logger
+    timed: Callable[[str], AbstractContextManager[None]]
+    """``with timed(part):`` adds the block's seconds to ``time/<part>_s``."""
+
+
+class Improvement(NamedTuple):
+    """What one procedure did."""
+
+    diverged: bool
+    """A non-finite loss: the learner is back at its state from before the procedure."""
+    states: th.Tensor
+    """The procedure's own model states, visited by the policy it started from: where its trust region is measured."""
+    omega: float
+    """The width of the ensemble's confidence set along those rollouts (eq. 5)."""
 
 
 class InnerOptimizer:
@@ -30,6 +66,28 @@ class InnerOptimizer:
     def optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [self.actor.optimizer]
+
+    def improve(self, procedure: Procedure) -> Improvement:
+        """
+        One procedure: generate this back end's data from the model with the actor as it starts
+        (the trust region's reference), tell the trust region the uncertainty along it, then
+        take ``procedure.gradient_steps`` updates.
+        """
+        raise NotImplementedError
+
+    def forget(self) -> None:
+        """Drop the model data kept from earlier iterations (PSRL, when it draws a new member)."""
+
+    def _rollouts(self, procedure: Procedure, length: int, buffer: ModelBuffer | None = None) -> Rollouts:
+        """Branched rollouts of the actor from ``rollout_batch_size`` real states, timed as ``<name>_rollouts``."""
+        start_obs = procedure.sample_real(procedure.rollout_batch_size).observations
+        procedure.logger.record("model/rollout_length", length)
+        with procedure.timed(f"{self.name}_rollouts"):
+            rollouts = branched_rollouts(
+                procedure.stepper, lambda obs: self.actor(obs, deterministic=False), start_obs, length, buffer
+            )
+        self.trust_region.observe_uncertainty(rollouts.disagreement)
+        return rollouts
 
     def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor | None:
         """

@@ -10,7 +10,7 @@ from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.guards import Snapshot, all_finite, frozen
-from sb3_dcpu.inner.base import EntropyRegularized
+from sb3_dcpu.inner.base import EntropyRegularized, Improvement, Procedure
 from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.rollouts import ModelStepper
 from sb3_dcpu.trust_regions import TrustRegion
@@ -70,6 +70,18 @@ class ConstrainedBPTT(EntropyRegularized):
     def optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [*super().optimizers, self.value_net.optimizer]
+
+    def improve(self, procedure: Procedure) -> Improvement:
+        """Its own states from a rollout of the actor, then gradient steps through the model, each from fresh real states."""
+        rollouts = self._rollouts(procedure, self.horizon)
+        with procedure.timed(f"{self.name}_updates"):
+            diverged = self.update(
+                procedure.stepper,
+                lambda: procedure.sample_real(procedure.batch_size).observations,
+                procedure.gradient_steps,
+                procedure.logger,
+            )
+        return Improvement(diverged, rollouts.states, rollouts.disagreement)
 
     def objective(
         self, stepper: ModelStepper, start_obs: th.Tensor

@@ -2,11 +2,13 @@
 
 import torch as th
 from stable_baselines3.common.logger import Logger
+from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl, gaussian_log_prob
 from sb3_dcpu.guards import Snapshot, all_finite
-from sb3_dcpu.inner.base import InnerOptimizer
-from sb3_dcpu.inner.planning import Plan
+from sb3_dcpu.inner.base import Improvement, InnerOptimizer, Procedure
+from sb3_dcpu.inner.planning import ModelPredictiveControl, Plan
+from sb3_dcpu.trust_regions import TrustRegion
 
 # Planned actions on the bounds would have an infinite pre-tanh value.
 _TANH_BOUND = 1.0 - 1e-4
@@ -22,7 +24,34 @@ class ConstrainedDistillation(InnerOptimizer):
     :param actor: The policy being distilled (a tanh-squashed Gaussian).
     :param reference: The frozen policy of the trust region.
     :param trust_region: The KL trust region and its dual variable.
+    :param planner: The planner it distils.
+    :param plan_states: Real states planned from per procedure.
     """
+
+    def __init__(
+        self,
+        name: str,
+        actor: Actor,
+        reference: Actor,
+        trust_region: TrustRegion,
+        planner: ModelPredictiveControl,
+        plan_states: int,
+    ) -> None:
+        super().__init__(name, actor, reference, trust_region)
+        self.planner = planner
+        self.plan_states = plan_states
+
+    def improve(self, procedure: Procedure) -> Improvement:
+        """Its own states from a rollout of the actor, plans from real states in its model, then distillation."""
+        rollouts = self._rollouts(procedure, self.planner.horizon)
+        stepper = procedure.stepper
+        with procedure.timed(f"{self.name}_planning"):
+            plan = self.planner.plan(
+                self.actor, procedure.sample_real(self.plan_states).observations, stepper.mode, stepper.member
+            )
+        with procedure.timed(f"{self.name}_updates"):
+            diverged = self.update(plan, procedure.gradient_steps, procedure.batch_size, procedure.logger)
+        return Improvement(diverged, rollouts.states, rollouts.disagreement)
 
     def update(self, plan: Plan, gradient_steps: int, batch_size: int, logger: Logger) -> bool:
         """

@@ -8,9 +8,9 @@ from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl, gaussian_log_prob
 from sb3_dcpu.guards import Snapshot, all_finite
-from sb3_dcpu.inner.base import InnerOptimizer
+from sb3_dcpu.inner.base import Improvement, InnerOptimizer, Procedure
 from sb3_dcpu.policies import ValueNetwork
-from sb3_dcpu.rollouts import Trajectories
+from sb3_dcpu.rollouts import Trajectories, imagined_trajectories
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -76,6 +76,17 @@ class ConstrainedPPO(InnerOptimizer):
             advantages[h] = running
             next_value = values[h]
         return advantages, advantages + values
+
+    def improve(self, procedure: Procedure) -> Improvement:
+        """On-policy: imagined trajectories of the actor from real states, then PPO's minibatch updates."""
+        start_obs = procedure.sample_real(procedure.rollout_batch_size).observations
+        procedure.logger.record("model/rollout_length", procedure.rollout_length)
+        with procedure.timed(f"{self.name}_rollouts"):
+            trajectories = imagined_trajectories(procedure.stepper, self.actor, start_obs, procedure.rollout_length)
+        self.trust_region.observe_uncertainty(trajectories.disagreement)
+        with procedure.timed(f"{self.name}_updates"):
+            diverged = self.update(trajectories, procedure.gradient_steps, procedure.batch_size, procedure.logger)
+        return Improvement(diverged, trajectories.observations[trajectories.valid], trajectories.disagreement)
 
     def update(self, trajectories: Trajectories, gradient_steps: int, batch_size: int, logger: Logger) -> bool:
         """

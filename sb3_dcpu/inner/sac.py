@@ -13,8 +13,9 @@ from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl, sample_squashed, squashed_log_prob
 from sb3_dcpu.guards import Snapshot, all_finite, frozen
-from sb3_dcpu.inner.base import EntropyRegularized
+from sb3_dcpu.inner.base import EntropyRegularized, Improvement, Procedure
 from sb3_dcpu.policies import EnsembleCritic
+from sb3_dcpu.rollouts import ModelBuffer, concat_samples
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -37,6 +38,10 @@ class ConstrainedSAC(EntropyRegularized):
     :param ent_coef: ``"auto"``/``"auto_<init>"`` to learn it, or a fixed float.
     :param learning_rate: Learning rate of the entropy coefficient.
     :param device: Torch device.
+    :param buffer: The model buffer its branched rollouts go to (Dyna).
+    :param real_ratio: Fraction of real transitions in each batch.
+    :param hallucination_dim: Trailing actor outputs that are OFU's hallucinated controls
+        (real transitions enter the critic with ``u = 0``).
     :param entropy_dims: The leading action dimensions the entropy covers (``None``: all).
     """
 
@@ -54,9 +59,15 @@ class ConstrainedSAC(EntropyRegularized):
         ent_coef: str | float,
         learning_rate: float,
         device: th.device,
+        buffer: ModelBuffer,
+        real_ratio: float,
+        hallucination_dim: int = 0,
         entropy_dims: int | None = None,
     ) -> None:
         super().__init__(name, actor, reference, trust_region, target_entropy, ent_coef, learning_rate, device, entropy_dims)
+        self.buffer = buffer
+        self.real_ratio = real_ratio
+        self.hallucination_dim = hallucination_dim
         self.critic = critic
         self.critic_target = critic_target
         self.gamma = gamma
@@ -69,6 +80,34 @@ class ConstrainedSAC(EntropyRegularized):
     def optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [*super().optimizers, self.critic.optimizer]
+
+    def improve(self, procedure: Procedure) -> Improvement:
+        """Dyna: branched rollouts into the model buffer, then SAC updates on batches mixing real data."""
+        rollouts = self._rollouts(procedure, procedure.rollout_length, self.buffer)
+        with procedure.timed(f"{self.name}_updates"):
+            sample = self.batch_sampler(procedure.sample_real, procedure.batch_size)
+            diverged = self.update(sample, procedure.gradient_steps, procedure.logger)
+        return Improvement(diverged, rollouts.states, rollouts.disagreement)
+
+    def forget(self) -> None:
+        self.buffer.clear()
+
+    def batch_sampler(
+        self, sample_real: Callable[[int], ReplayBufferSamples], batch_size: int
+    ) -> Callable[[], ReplayBufferSamples]:
+        """Batches of ``real_ratio`` real transitions and model transitions from the buffer."""
+        n_real = int(round(self.real_ratio * batch_size))
+        pad = self.hallucination_dim
+
+        def sample() -> ReplayBufferSamples:
+            real = sample_real(n_real)
+            if pad:  # real transitions happened with no hallucinated control: u = 0
+                real = real._replace(actions=th.cat([real.actions, real.actions.new_zeros(n_real, pad)], dim=1))
+            if n_real == batch_size:
+                return real
+            return concat_samples(real, self.buffer.sample(batch_size - n_real))
+
+        return sample
 
     def evaluated_networks(self) -> list[th.nn.Module]:
         """The critic, which :meth:`surrogate` evaluates."""
