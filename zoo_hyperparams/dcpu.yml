@@ -8,14 +8,7 @@
 # (eta1 = eta2 = 0.1, an ensemble of 5 deterministic members of five 200-unit Swish layers,
 # Adam with lr 1e-3); normalize is false because DCPU normalizes its model's inputs itself.
 
-# Pendulum-v1: the package defaults but 64-unit actors and critics and a smaller dynamics
-# model. Measured with benchmarks/sample_efficiency.py (README, one core per run):
-# 64 units reach -200 in the same median 1,000 env steps as SB3's 256 and run twice as many
-# env steps per second (8.6 vs 4.2; table `pendulum`, seeds 0-2), so they reach it sooner
-# (115 s vs 200 s); members of three 128-unit layers instead of five of 200 reach it in
-# 1,500 [1,000-never] steps instead of 2,000 [1,000-never] at 1.4x the env steps per second
-# (27.6 vs 19.4; table `pendulum_wallclock_xeon`, seeds 0-5: one seed of six short of -200
-# in 2,000 steps, two with five of 200).
+# Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `pendulum`, `pendulum_wallclock_xeon`).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
@@ -30,11 +23,7 @@ Pendulum-v1:
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
 # for the rest. Only InvertedPendulum is tuned by benchmark runs of ours.
 
-# InvertedPendulum-v5: 64-unit actors and critics and members of three 128-unit layers.
-# Measured side by side with SAC (README, table `inverted_pendulum_wallclock`, seeds 0-5):
-# the same median 3,500 env steps to 1000 as with SB3's 256 units and five 200-unit layers,
-# reached in 97 s instead of 278 s (SAC: 159 s), 3x the env steps per second; but one seed
-# of six had not reached 1000 by 4,000 steps (with the larger networks every seed had).
+# InvertedPendulum-v5: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `inverted_pendulum_wallclock`).
 InvertedPendulum-v5:
   n_timesteps: 20000
   policy: 'MlpPolicy'
