@@ -3,6 +3,8 @@
 import re
 from pathlib import Path
 
+from sphinx.cmd.build import build_main
+
 ROOT = Path(__file__).parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "benchmarks" / "README.md"]
 
@@ -21,3 +23,9 @@ def test_relative_links_lead_to_files():
     for page in PAGES:
         for target in re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", page.read_text()):
             assert (page.parent / target).exists(), f"{page.relative_to(ROOT)} links to a missing {target}"
+
+
+def test_the_sphinx_site_builds_with_warnings_as_errors(tmp_path):
+    assert build_main(["-W", "-q", "-b", "html", str(ROOT / "docs"), str(tmp_path)]) == 0
+    api = (tmp_path / "api.html").read_text()
+    assert "model_fit_steps" in api and "resume" in api  # autodoc read the docstrings
