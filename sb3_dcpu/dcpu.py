@@ -260,8 +260,10 @@ class DCPU(OffPolicyAlgorithm):
     :param mpc_plan_states: Real start states planned from per procedure and iteration, whose
         plans the policy is distilled from.
     :param mpc_act_with_planner: Whether the real env steps of ``learn`` come from the planner
-        (else from the distilled policy). ``predict(..., use_planner=True)`` plans outside
-        ``learn``; by default ``predict`` uses the distilled policy.
+        (else from the distilled policy). The executed policy is then the planner's, which the
+        trust regions do not bound: they bound the distilled policy it starts from.
+        ``predict(..., use_planner=True)`` plans outside ``learn``; by default ``predict`` uses
+        the distilled policy.
     :param max_divergences: A non-finite loss in a model fit or a policy update restores that
         part's last good weights and training goes on (logged as ``train/divergences``); this
         many in a row raise a ``RuntimeError``.
