@@ -113,7 +113,7 @@ def policy_cases(env_id: str, number: int, repeats: int, batch: int) -> list[dic
     dcpu.learn(2 * batch)
     sac.set_logger(Logger(None, []))
     learner = dcpu.local_learner
-    sampler = dcpu._batch_sampler(dcpu.local_buffer, batch)
+    sampler = learner.batch_sampler(dcpu._sample_real, batch)
     logger = Logger(None, [])
     # Ten updates per call, as both run several per call in training (DCPU snapshots its state once per call).
     sac_ms = milliseconds(lambda: sac.train(gradient_steps=10, batch_size=batch), number, repeats) / 10
