@@ -441,3 +441,27 @@ def test_observations_far_outside_the_box_warn_once(scale, warned):
     assert len(messages) == (1 if warned else 0)
     if warned:
         assert "at reset, env index 0" in messages[0] and "the bounds are [-1, 1]" in messages[0]
+
+
+def test_ctrl_c_inside_the_line_search_leaves_the_updated_policy_whole(tiny_kwargs):
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
+    learner = model.conservative_learner
+    learner.actor.load_state_dict(learner.reference.state_dict())
+    with th.no_grad():
+        for param in learner.actor.parameters():
+            param.add_(0.5)
+    updated = [param.detach().clone() for param in learner.actor.parameters()]
+    calls = []
+
+    def interrupted(obs, noise):
+        calls.append(1)
+        if len(calls) == 2:  # inside the search, with the actor somewhere on the line
+            raise KeyboardInterrupt
+        return th.tensor(0.0)
+
+    learner.surrogate = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        learner.enforce_trust_region(th.randn(64, 3), bisections=10)
+    for param, before in zip(learner.actor.parameters(), updated, strict=True):
+        th.testing.assert_close(param, before)
+    assert learner.actor.training  # evaluation mode was left too

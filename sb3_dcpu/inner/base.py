@@ -122,7 +122,7 @@ class InnerOptimizer:
         :param bisections: Steps of the bisection (and of the halving of a non-improving step).
         """
         ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
-        noise = th.randn_like(ref_mean)
+        noise = th.randn_like(ref_mean)  # the surrogate's draws, the same for every policy compared
 
         def kl() -> float:
             mean, log_std, _ = self.actor.get_action_dist_params(obs)
@@ -136,6 +136,16 @@ class InnerOptimizer:
             for param, origin, delta in zip(params, start, step, strict=True):
                 param.copy_(origin + fraction * delta)
 
+        try:
+            return self._search(obs, noise, bisections, kl, move)
+        except BaseException:
+            move(1.0)  # an interrupt (Ctrl-C) leaves the updates' policy whole, not layers at different fractions
+            raise
+
+    def _search(
+        self, obs: th.Tensor, noise: th.Tensor, bisections: int, kl: Callable[[], float], move: Callable[[float], None]
+    ) -> "TrustRegionStep":
+        """The bisection and the acceptance rule of :meth:`_line_search` along ``move``'s line."""
         eta = self.trust_region.current_eta()
         value = kl()
         if eta is None:  # an unconstrained update (greedy, psrl, ofu) is handed on as it is
