@@ -294,7 +294,9 @@ def test_the_resume_snippet_runs_as_written(tiny_kwargs, tmp_path, monkeypatch):
 def test_the_readme_quick_start_runs_as_written(tiny_kwargs, tmp_path, monkeypatch):
     tiny = {key: value for key, value in tiny_kwargs.items() if key != "policy_kwargs"}
     edits = {"seed=0,": "seed=0, **TINY,", "learn(2_000,": "learn(100,", "learn(1_000,": "learn(50,"}
-    namespace = run_documented_snippet("README.md", "DCPU.load(", edits, tiny, tmp_path, monkeypatch)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # as written, it runs without a warning from SB3
+        namespace = run_documented_snippet("README.md", "DCPU.load(", edits, tiny, tmp_path, monkeypatch)
     assert namespace["model"].num_timesteps == 150
 
 
