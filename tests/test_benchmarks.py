@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import iteration_profile, micro, report, sample_efficiency, saturation
+from benchmarks import fingerprint, iteration_profile, micro, report, sample_efficiency, saturation
 from benchmarks.algos import AlgoSpec, hyperparameters
 from sb3_dcpu import DCPU
 
@@ -198,3 +198,14 @@ def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: 
     # A run already at its budget is not trained again.
     again = sample_efficiency.main([*argv, "--resume"])
     assert [r["points"] for r in again["runs"]] == [r["points"] for r in result["runs"]]
+
+
+def test_fingerprints_compare_two_checkouts(tmp_path: Path) -> None:
+    first = fingerprint.main(["--out", str(tmp_path / "a.json"), "--steps", "110"])
+    assert len(first) == len(fingerprint.CASES) and all(len(actions) == 4 for actions in first.values())
+    # The same checkout gives the same fingerprint; a different one is reported and fails.
+    fingerprint.main(["--out", str(tmp_path / "b.json"), "--steps", "110", "--compare", str(tmp_path / "a.json")])
+    changed = {**first, next(iter(first)): [0.0, 0.0, 0.0, 0.0]}
+    (tmp_path / "changed.json").write_text(json.dumps(changed))
+    with pytest.raises(SystemExit):
+        fingerprint.main(["--out", str(tmp_path / "c.json"), "--steps", "110", "--compare", str(tmp_path / "changed.json")])

@@ -68,9 +68,9 @@ def test_other_exploration_modes_learn_pendulum(exploration, random_return):
 def test_bptt_back_end_learns_pendulum(random_return):
     # 20 gradient steps per procedure (the authors' figure): each one is a 5-step rollout
     # through the model and back, so the default 100 would take five times longer. The
-    # back end's defaults otherwise: the entropy bonus, and the Lagrangian alone without the
-    # line search (kl_backtracks=None -> 0 for bptt).
-    mean_return = _train_and_evaluate(1500, inner_optimizer="bptt", gradient_steps=20)
+    # back end's defaults otherwise: the entropy bonus and the binding trust regions, with
+    # which this seed is at -863 after 1,500 steps and -310 after 2,000 (one torch thread).
+    mean_return = _train_and_evaluate(2000, inner_optimizer="bptt", gradient_steps=20)
     assert mean_return > random_return + 500, f"bptt: {mean_return:.0f} vs random {random_return:.0f}"
 
 

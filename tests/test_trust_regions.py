@@ -206,7 +206,8 @@ def test_line_search_drops_a_step_it_cannot_fit(tiny_kwargs):
 
 def _distance_to_reference(learner):
     return sum(
-        float(((p - r).detach() ** 2).sum()) for p, r in zip(learner.actor.parameters(), learner.reference.parameters(), strict=True)
+        float(((p - r).detach() ** 2).sum())
+        for p, r in zip(learner.actor.parameters(), learner.reference.parameters(), strict=True)
     )
 
 
