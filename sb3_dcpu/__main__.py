@@ -66,6 +66,8 @@ def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | N
         return None
     median = float(np.median([next((p["steps"] for p in run["points"] if p["return"] >= target), np.inf) for run in runs]))
     where = f"{len(runs)} runs in benchmarks/results/"
+    if median == 0:
+        return f"SAC's policy before any training already did as well ({where})"
     if np.isfinite(median):
         return f"SAC first reached it after a median of {median:,.0f} env steps ({where})"
     budget = max(run["steps"] for run in runs)

@@ -519,4 +519,5 @@ def test_main_job_reads_sacs_steps_from_the_suite(tmp_path):
     (tmp_path / "x.json").write_text(json.dumps({"kind": "sample_efficiency", "env": "Pendulum-v1", "runs": runs}))
     assert "a median of 200 env steps (2 runs" in sac_steps_to("Pendulum-v1", -200, tmp_path)
     assert "had not reached it" in sac_steps_to("Pendulum-v1", -120, tmp_path)
+    assert "before any training" in sac_steps_to("Pendulum-v1", -950, tmp_path)
     assert sac_steps_to("Hopper-v5", -200, tmp_path) is None
