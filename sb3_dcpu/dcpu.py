@@ -96,7 +96,7 @@ def _torch_file_broken(archive: zipfile.ZipFile, name: str) -> bool:
         return True
 
 
-def _check_eval_envs_alike(callback: BaseCallback) -> None:
+def _wrap_eval_envs_alike(callback: BaseCallback) -> None:
     """
     Give every ``EvalCallback`` among ``callback``'s the finite-value check DCPU puts on its
     training env: the evaluation then sees the same wrappers, and SB3 does not warn that the
@@ -104,7 +104,7 @@ def _check_eval_envs_alike(callback: BaseCallback) -> None:
     """
     if isinstance(callback, CallbackList):
         for child in callback.callbacks:
-            _check_eval_envs_alike(child)
+            _wrap_eval_envs_alike(child)
     elif isinstance(callback, EvalCallback) and not is_vecenv_wrapped(callback.eval_env, VecCheckFinite):
         callback.eval_env = VecCheckFinite(callback.eval_env)
 
@@ -727,7 +727,7 @@ class DCPU(OffPolicyAlgorithm):
         if progress_bar:
             callback = CallbackList([callback, ProgressBarCallback()])
         callback = CallbackList([callback, self.local_trust_region, self.conservative_trust_region])
-        _check_eval_envs_alike(callback)
+        _wrap_eval_envs_alike(callback)
         callback.init_callback(self)
         return callback
 

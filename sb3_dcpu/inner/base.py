@@ -78,10 +78,14 @@ class InnerOptimizer:
     def forget(self) -> None:
         """Drop the model data kept from earlier iterations (PSRL, when it draws a new member)."""
 
-    def _rollouts(self, procedure: Procedure, length: int, buffer: ModelBuffer | None = None) -> Rollouts:
-        """Branched rollouts of the actor from ``rollout_batch_size`` real states, timed as ``<name>_rollouts``."""
-        start_obs = procedure.sample_real(procedure.rollout_batch_size).observations
+    def _start_states(self, procedure: Procedure, length: int) -> th.Tensor:
+        """``rollout_batch_size`` real states to start the procedure's ``length``-step model rollouts from."""
         procedure.logger.record("model/rollout_length", length)
+        return procedure.sample_real(procedure.rollout_batch_size).observations
+
+    def _rollouts(self, procedure: Procedure, length: int, buffer: ModelBuffer | None = None) -> Rollouts:
+        """Branched rollouts of the actor from real states, timed as ``<name>_rollouts``."""
+        start_obs = self._start_states(procedure, length)
         with procedure.timed(f"{self.name}_rollouts"):
             rollouts = branched_rollouts(
                 procedure.stepper, lambda obs: self.actor(obs, deterministic=False), start_obs, length, buffer

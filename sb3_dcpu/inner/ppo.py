@@ -79,8 +79,7 @@ class ConstrainedPPO(InnerOptimizer):
 
     def improve(self, procedure: Procedure) -> Improvement:
         """On-policy: imagined trajectories of the actor from real states, then PPO's minibatch updates."""
-        start_obs = procedure.sample_real(procedure.rollout_batch_size).observations
-        procedure.logger.record("model/rollout_length", procedure.rollout_length)
+        start_obs = self._start_states(procedure, procedure.rollout_length)
         with procedure.timed(f"{self.name}_rollouts"):
             trajectories = imagined_trajectories(procedure.stepper, self.actor, start_obs, procedure.rollout_length)
         self.trust_region.observe_uncertainty(trajectories.disagreement)
