@@ -131,3 +131,19 @@ def test_procedures_hand_on_weights_and_adam_moments(tiny_kwargs):
         th.testing.assert_close(source[key]["exp_avg"], target[key]["exp_avg"])
     for a, b in zip(policy.actor.parameters(), policy.actor_q.parameters(), strict=True):
         th.testing.assert_close(a, b)
+
+
+@th.no_grad()
+def test_ofu_sigma_is_the_elites_spread_or_the_total_std():
+    th.manual_seed(0)
+    model = DynamicsEnsemble(3, 1, ensemble_size=4, hidden_sizes=(16,), model_type="probabilistic")
+    model.fitted.fill_(True)
+    obs, actions, u = th.randn(6, 3), th.randn(6, 1), th.ones(6, 3)
+    center = model.step(obs, actions, "mean").next_obs
+    mean, logvar = model(model.normalize_inputs(obs, actions))
+    spread = mean.std(dim=0, unbiased=False)[:, :3] * model.target_std[:3]  # HUCRL's epistemic sigma
+    total = (mean.var(dim=0, unbiased=False) + logvar.exp().mean(dim=0)).sqrt()[:, :3] * model.target_std[:3]
+    epistemic = model.step(obs, actions, "optimistic", hallucination=u, beta=2.0).next_obs
+    both = model.step(obs, actions, "optimistic", hallucination=u, beta=2.0, epistemic=False).next_obs
+    th.testing.assert_close(epistemic - center, 2.0 * spread, atol=1e-5, rtol=1e-4)
+    th.testing.assert_close(both - center, 2.0 * total, atol=1e-5, rtol=1e-4)
