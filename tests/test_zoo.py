@@ -1,8 +1,12 @@
 """rl-zoo3 integration: train, enjoy and record_video through our entry points, and Optuna tuning
 with two concurrent worker processes on one journal storage."""
 
+import runpy
+import shutil
 import subprocess
 import sys
+import zipfile
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +14,13 @@ import optuna
 import pytest
 import yaml
 
-from sb3_dcpu.zoo import register_with_zoo
+import sb3_dcpu.__main__ as main_job
+from benchmarks import algos
+from sb3_dcpu.zoo import default_config_path, register_with_zoo, run_zoo_script
 from sb3_dcpu.zoo.registry import InferenceDCPU
+
+ROOT = Path(__file__).resolve().parents[1]
+HYPERPARAMETER_FILE = ROOT / "zoo_hyperparams" / "dcpu.yml"
 
 # Small networks and short iterations keep each zoo run to a few seconds.
 TINY = [
@@ -134,3 +143,36 @@ def test_two_workers_tune_one_study_on_a_journal_file(tmp_path):
         yaml.unsafe_load((tmp_path / "replay" / "dcpu" / "Pendulum-v1_1" / "Pendulum-v1" / "config.yml").read_text())
     )
     assert config["eta2"] == pytest.approx(study.trials[1].params["eta2"])
+
+
+def test_the_packaged_hyperparameter_file_is_the_top_level_one():
+    packaged = resources.files("sb3_dcpu.zoo") / "dcpu.yml"
+    assert packaged.read_bytes() == HYPERPARAMETER_FILE.read_bytes()
+    assert default_config_path() == packaged
+
+
+def test_the_loaders_read_the_packaged_file(tmp_path, monkeypatch):
+    (tmp_path / "dcpu.yml").write_text("Marker-v0:\n  policy: MlpPolicy\n  eta1: 0.25\n")
+    package_files = resources.files
+    monkeypatch.setattr(resources, "files", lambda package: tmp_path if package == "sb3_dcpu.zoo" else package_files(package))
+    assert main_job.hyperparameters("Marker-v0") == ({"eta1": 0.25}, "its zoo entry")
+    assert algos.dcpu_hyperparameters("Marker-v0")[0] == {"eta1": 0.25}
+    zoo_argv: list[str] = []
+    monkeypatch.setattr(runpy, "run_module", lambda *args, **kwargs: zoo_argv.extend(sys.argv))
+    run_zoo_script("train", argv=["--algo", "dcpu", "--env", "Marker-v0"])
+    assert zoo_argv[-2:] == ["--conf-file", str(tmp_path / "dcpu.yml")]
+
+
+def test_a_wheel_holds_the_hyperparameter_file(tmp_path):
+    source = tmp_path / "source"
+    source.mkdir()
+    for name in ("pyproject.toml", "setup.cfg", "README.md"):
+        shutil.copy(ROOT / name, source / name)
+    for folder in ("sb3_dcpu", "zoo_hyperparams"):  # the link is copied as a link, as a checkout has it
+        shutil.copytree(ROOT / folder, source / folder, symlinks=True, ignore=shutil.ignore_patterns("__pycache__"))
+    assert (source / "sb3_dcpu" / "zoo" / "dcpu.yml").is_symlink()
+    command = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", str(tmp_path), str(source)]
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    (wheel,) = tmp_path.glob("sb3_dcpu-*.whl")
+    with zipfile.ZipFile(wheel) as archive:
+        assert archive.read("sb3_dcpu/zoo/dcpu.yml") == HYPERPARAMETER_FILE.read_bytes()

@@ -2,13 +2,17 @@
 
 import runpy
 import sys
-from pathlib import Path
+from importlib import resources
 from typing import Any
 
 from sb3_dcpu.dcpu import DCPU
 
+if sys.version_info >= (3, 11):
+    from importlib.resources.abc import Traversable
+else:
+    from importlib.abc import Traversable
+
 ALGO_NAME = "dcpu"
-_CONFIG_NAME = Path("zoo_hyperparams") / "dcpu.yml"
 # Keys of a zoo entry that rl_zoo3 consumes itself instead of passing them to the algorithm.
 ZOO_ONLY_KEYS = ("n_timesteps", "policy", "normalize", "env_wrapper", "env_kwargs", "frame_stack", "callback", "n_envs")
 
@@ -25,13 +29,13 @@ class InferenceDCPU(DCPU):
         return DCPU.load(path, env, device, custom_objects, *args, **kwargs)
 
 
-def default_config_path() -> Path:
-    """``zoo_hyperparams/dcpu.yml``, from the source tree or from the installed data files."""
-    candidates = [Path(__file__).resolve().parents[2] / _CONFIG_NAME, Path(sys.prefix) / "share" / "sb3-dcpu" / _CONFIG_NAME]
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f"No {_CONFIG_NAME} found (looked in {[str(c) for c in candidates]}): pass -conf PATH.")
+def default_config_path() -> Traversable:
+    """
+    The hyperparameter file ``zoo_hyperparams/dcpu.yml`` as the package resource
+    ``sb3_dcpu/zoo/dcpu.yml``: a link to it in a source checkout, a copy of it in a wheel.
+    Read it with ``read_text()``; :func:`importlib.resources.as_file` gives a filesystem path.
+    """
+    return resources.files("sb3_dcpu.zoo") / "dcpu.yml"
 
 
 def algorithm_kwargs(entry: dict[str, Any]) -> dict[str, Any]:
@@ -47,7 +51,7 @@ def algorithm_kwargs(entry: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def zoo_entry(path: Path, env_id: str) -> dict[str, Any] | None:
+def zoo_entry(path: Traversable, env_id: str) -> dict[str, Any] | None:
     """The algorithm's keyword arguments a zoo YAML file gives for ``env_id`` (``None`` if it has no entry)."""
     import yaml
 
@@ -92,12 +96,14 @@ def run_zoo_script(module: str, inference: bool = False, argv: list[str] | None 
     """
     args = list(sys.argv[1:] if argv is None else argv)
     register_with_zoo(inference=inference)
-    if module == "train" and _uses_dcpu(args) and not ({"-conf", "--conf-file"} & set(args)):
-        args += ["--conf-file", str(default_config_path())]
-    # sb3_dcpu's task ids (sb3_dcpu/...) are registered already: importing this module imported the package.
-    saved_argv = sys.argv
-    sys.argv = [f"rl_zoo3.{module}", *args]
-    try:
-        runpy.run_module(f"rl_zoo3.{module}", run_name="__main__", alter_sys=True)
-    finally:
-        sys.argv = saved_argv
+    # as_file: rl_zoo3 opens the file by path, which a zipped install would not have.
+    with resources.as_file(default_config_path()) as config:
+        if module == "train" and _uses_dcpu(args) and not ({"-conf", "--conf-file"} & set(args)):
+            args += ["--conf-file", str(config)]
+        # sb3_dcpu's task ids (sb3_dcpu/...) are registered already: importing this module imported the package.
+        saved_argv = sys.argv
+        sys.argv = [f"rl_zoo3.{module}", *args]
+        try:
+            runpy.run_module(f"rl_zoo3.{module}", run_name="__main__", alter_sys=True)
+        finally:
+            sys.argv = saved_argv

@@ -1,0 +1,1 @@
+../../zoo_hyperparams/dcpu.yml
