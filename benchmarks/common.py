@@ -2,6 +2,7 @@
 
 import argparse
 import datetime
+import hashlib
 import json
 import os
 import platform
@@ -13,14 +14,62 @@ from pathlib import Path
 from typing import Any
 
 import torch as th
+import yaml
 
 RESULTS = Path(__file__).parent / "results"
+# One experiment, one file of a benchmark's options: benchmarks/experiments/<result file's stem>.yml.
+EXPERIMENTS = Path(__file__).parent / "experiments"
+ROOT = Path(__file__).resolve().parent.parent
+# The code that determines the figures (git pathspecs): the report only reads them.
+CODE = ("sb3_dcpu", "zoo_hyperparams", "benchmarks/*.py", ":(exclude)benchmarks/report.py")
 _PACKAGES = ("sb3-dcpu", "stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", "numpy")
 
 
 def add_threads_argument(parser: argparse.ArgumentParser, per: str = "") -> None:
     """The ``--threads`` option every benchmark takes (0: torch's default)."""
     parser.add_argument("--threads", type=int, default=0, help=f"torch threads{per} (0: torch's default)")
+
+
+def add_config_argument(parser: argparse.ArgumentParser) -> None:
+    """The ``--config`` option of the benchmarks whose experiments are files (:func:`parse_with_config`)."""
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="a YAML file of this command's options by their names (eval_freq: 250), e.g. benchmarks/experiments/*.yml; "
+        "flags given beside it override its values",
+    )
+
+
+def parse_with_config(
+    parser: argparse.ArgumentParser, argv: list[str] | None
+) -> tuple[argparse.Namespace, dict[str, Any] | None]:
+    """
+    The parsed arguments, and the options of the ``--config`` file if there is one: they are
+    read as the flags they name, put before the command line's own, which override them.
+
+    :param parser: The benchmark's parser, with :func:`add_config_argument`.
+    :param argv: The command line (default: this process's arguments).
+    """
+    arguments = sys.argv[1:] if argv is None else list(argv)
+    path = parser.parse_known_args(arguments)[0].config
+    if path is None:
+        return parser.parse_args(arguments), None
+    config = yaml.safe_load(path.read_text())
+    options = set(vars(parser.parse_args([]))) - {"config"}
+    unknown = sorted(set(config) - options) if isinstance(config, dict) else ["(not a mapping of options)"]
+    if unknown:
+        raise ValueError(f"{path}: {', '.join(unknown)} is not an option of this command: use {', '.join(sorted(options))}.")
+    flags = []
+    for name, value in config.items():
+        flag = "--" + name.replace("_", "-")
+        if isinstance(value, bool):  # a switch: true sets it
+            flags += [flag] if value else []
+        elif isinstance(value, list):
+            flags += [flag, *map(str, value)]
+        elif value is not None:  # null: the option's default
+            flags.append(f"{flag}={value}")  # one token: a negative value is not read as a flag
+    return parser.parse_args([*flags, *arguments]), config
 
 
 def set_threads(threads: int) -> None:
@@ -64,6 +113,7 @@ def run_info(module: str, argv: list[str] | None = None) -> dict[str, Any]:
         },
         "versions": versions(),
         "commit": git_commit(),
+        "code_version": code_version(),
     }
 
 
@@ -72,16 +122,46 @@ def git_commit() -> str | None:
     The checkout's commit, with ``+dirty`` when the code differs from it (``None`` outside a
     git checkout); results and the README, which benchmarks write, do not count.
     """
-    root = Path(__file__).resolve().parent.parent
     code = ["sb3_dcpu", "benchmarks/*.py", "zoo_hyperparams", "pyproject.toml", "setup.cfg"]
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True)
         status = subprocess.run(
-            ["git", "status", "--porcelain", "--", *code], cwd=root, capture_output=True, text=True, check=True
+            ["git", "status", "--porcelain", "--", *code], cwd=ROOT, capture_output=True, text=True, check=True
         )
     except (OSError, subprocess.CalledProcessError):
         return None
     return commit.stdout.strip() + ("+dirty" if status.stdout.strip() else "")
+
+
+def code_version(root: Path = ROOT) -> str | None:
+    """
+    The version of the code that determines the figures: a SHA-1 over the git blob ids and
+    paths of the files :data:`CODE` names in the working tree, tracked or new (ignored ones do
+    not count). A commit that changes only the docs, the tests or the report keeps it; an
+    uncommitted change to the code changes it. A clean checkout's version is that of its
+    commit's ``git ls-tree -r`` entries. ``None`` outside a git checkout.
+
+    :param root: The checkout.
+    """
+    try:
+        listed = subprocess.run(
+            ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard", "--", *CODE],
+            cwd=root,
+            capture_output=True,
+            check=True,
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    digest = hashlib.sha1()
+    for name in sorted(set(listed.stdout.decode().split("\0")) - {""}):
+        path = root / name
+        if not (path.is_file() or path.is_symlink()):  # deleted, not yet committed
+            continue
+        # git stores a link as its target: hash what git would.
+        data = os.readlink(path).encode() if path.is_symlink() else path.read_bytes()
+        blob = hashlib.sha1(b"blob %d\0" % len(data) + data).hexdigest()
+        digest.update(f"{blob} {name}\n".encode())
+    return digest.hexdigest()
 
 
 def write_json(path: Path, data: dict[str, Any]) -> Path:

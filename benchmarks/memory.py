@@ -1,15 +1,16 @@
 """Resident memory of a long DCPU run: flat once the buffers are full?
 
 ``python -m benchmarks.memory --env InvertedPendulum-v5 --steps 30000 --buffer-size 5000 --seed 0``
-writes ``benchmarks/results/memory.json`` (the RSS curve, the machine, the package versions,
-the exact command) and ``benchmarks/results/memory.png``. The policy-update settings are cut
-down (``--gradient-steps``) so that the run is short; the buffers, rollouts and model fits are
-DCPU's own, and those are what could grow.
+writes ``benchmarks/results/memory.json`` (``--out``: the RSS curve, the machine, the package
+versions, the exact command) and ``memory.png`` beside it. The policy-update settings are
+cut down (``--gradient-steps``) so that the run is short; the buffers, rollouts and model
+fits are DCPU's own, and those are what could grow.
 """
 
 import argparse
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
@@ -37,7 +38,7 @@ class RecordRSS(BaseCallback):
         return True
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="InvertedPendulum-v5")
     parser.add_argument("--steps", type=int, default=30_000)
@@ -45,8 +46,9 @@ def main() -> None:
     parser.add_argument("--gradient-steps", type=int, default=10)
     parser.add_argument("--every", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="memory")
-    args = parser.parse_args()
+    parser.add_argument("--out", type=Path, default=RESULTS / "memory.json", help="the result file; the plot goes beside it")
+    args = parser.parse_args(argv)
+    info = run_info("benchmarks.memory", argv)  # before the run: the code it ran is the checkout's now
 
     model = DCPU(
         "MlpPolicy",
@@ -63,14 +65,19 @@ def main() -> None:
     half = steps >= args.steps / 2
     growth = float((rss[half][-1] - rss[half][0]) / rss[half][0])
     result = {
-        **run_info("benchmarks.memory"),
+        "kind": "memory",
+        **info,
+        "env": args.env,
+        "steps": args.steps,
+        "buffer_size": args.buffer_size,
+        "gradient_steps": args.gradient_steps,
         "seed": args.seed,
         "points": [
             {"steps": int(s), "rss_mib": float(r), "seconds": float(t)} for s, r, t in zip(steps, rss, seconds, strict=True)
         ],
         "growth_second_half": growth,
     }
-    write_json(RESULTS / f"{args.out}.json", result)
+    write_json(args.out, result)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.plot(steps, rss)
@@ -80,8 +87,10 @@ def main() -> None:
     ax.set_title(f"DCPU on {args.env}: growth over the second half {growth:+.1%}")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(RESULTS / f"{args.out}.png", dpi=100)
+    fig.savefig(args.out.with_suffix(".png"), dpi=100)
+    plt.close(fig)
     print(f"RSS growth over the second half: {growth:+.2%} ({rss[half][0]:.0f} -> {rss[half][-1]:.0f} MiB)")
+    return result
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import RESULTS
+from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
 
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 
@@ -183,20 +183,52 @@ def trust_region_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def memory_table(result: dict[str, Any]) -> str:
+    points = result["points"]
+    full = next((p for p in points if p["steps"] >= result["buffer_size"]), points[-1])
+    lines = [
+        f"**Resident memory of a long DCPU run** (DCPU on {result['env']}, {result['steps']} steps, a replay buffer of "
+        f"{result['buffer_size']} transitions, {result['gradient_steps']} gradient steps per procedure and iteration, "
+        f"seed {result['seed']}): growth over the second half {result['growth_second_half']:+.1%}.",
+        "",
+        "| when | env steps | resident memory (MiB) |",
+        "| --- | --- | --- |",
+    ]
+    for when, point in (("first record", points[0]), ("replay buffer full", full), ("end", points[-1])):
+        lines.append(f"| {when} | {point['steps']} | {point['rss_mib']:.0f} |")
+    return "\n".join(lines)
+
+
 TABLES = {
     "sample_efficiency": sample_efficiency_table,
     "micro": micro_table,
     "profile": profile_table,
     "saturation": saturation_table,
     "trust_region": trust_region_table,
+    "memory": memory_table,
+}
+# The benchmarks whose experiments are option files (benchmarks/experiments/<result file's stem>.yml).
+CONFIGURED = {"sample_efficiency": "benchmarks.sample_efficiency", "trust_region": "benchmarks.trust_region"}
+# The plot beside a result file, by kind: its alt text.
+PLOTS = {
+    "sample_efficiency": "{env}: return against env steps and seconds",
+    "memory": "{env}: resident memory against env steps",
 }
 
 
-def report(results_dir: Path, relative_to: Path | None = None, only: str | None = None) -> str:
+def report(
+    results_dir: Path, relative_to: Path | None = None, only: str | None = None, experiments: Path = EXPERIMENTS
+) -> str:
     """
     The tables of every result file in ``results_dir``, each with its command lines, commits and
-    machine, and the learning-curve plots linked relative to ``relative_to``; with ``only``, the
-    table of ``<only>.json`` alone with its commits and machine (its commands are on the page).
+    machine, the command that reruns its experiment file, and the plots linked relative to
+    ``relative_to``; with ``only``, the table of ``<only>.json`` alone with its commits and
+    machine (its commands are on the page).
+
+    :param results_dir: The result files.
+    :param relative_to: The folder the page is in (default: the working directory).
+    :param only: The stem of the one result file to report.
+    :param experiments: The experiment files (``<result file's stem>.yml``).
     """
     sections = []
     paths = sorted(results_dir.glob("*.json")) if only is None else [results_dir / f"{only}.json"]
@@ -215,11 +247,15 @@ def report(results_dir: Path, relative_to: Path | None = None, only: str | None 
             how = "; ".join(sorted({f"`{inv['command']}` {_at_commit(inv)}" for inv in invocations}))
         else:
             how = f"{len(invocations)} command(s) {', '.join(sorted({_at_commit(inv) for inv in invocations}))}"
-        section = f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {where}.</sub>"
+        config = experiments / f"{path.stem}.yml"
+        rerun = ""
+        if result["kind"] in CONFIGURED and config.exists():
+            rerun = f" Rerun: `python -m {CONFIGURED[result['kind']]} --config {os.path.relpath(config, ROOT)}`."
+        section = f"{table(result)}\n\n<sub>`{path.name}`, from {how} on {where}.{rerun}</sub>"
         plot = path.with_suffix(".png")
-        if result["kind"] == "sample_efficiency" and plot.exists():
+        if result["kind"] in PLOTS and plot.exists():
             link = os.path.relpath(plot, relative_to or Path.cwd())
-            section += f"\n\n![{result['env']}: return against env steps and seconds]({link})"
+            section += f"\n\n![{PLOTS[result['kind']].format(env=result['env'])}]({link})"
         sections.append(section)
     return "\n\n".join(sections)
 
@@ -260,6 +296,12 @@ hyperparameters for the env, or SB3's defaults where the zoo has none; DCPU with
 DCPU's ablations are DCPU's configuration with one change (`benchmarks/algos.py`), at equal
 compute: a system with one policy procedure takes twice the updates and model rollouts per
 iteration of each of DCPU's two.
+
+**An experiment is a file** of the benchmark's options in `benchmarks/experiments/`, named
+for its result file; each footer gives the command that reruns it. Runs are added to a
+result file (`--append`) only at the code version its runs were made at: a digest of
+`sb3_dcpu/`, `zoo_hyperparams/` and the benchmark scripts, recorded beside the commit.
+Files written before that rule may mix the commits their footers list.
 
 """
 

@@ -1,16 +1,20 @@
 """Learning curves against real env steps and wall-clock time: DCPU, its variants and SAC side by side.
 
 ``python -m benchmarks.sample_efficiency --env Pendulum-v1 --algos dcpu sac:steps=10000 --seeds 0 1 2``
-runs every (algorithm, seed) pair on this machine, evaluates each run every ``--eval-freq``
-real steps with a fixed protocol, and writes ``benchmarks/results/<experiment>.json`` and
-``<experiment>.png``. The protocol, fixed before any run: the deterministic policy, 5 episodes
-whose resets are seeded 10_000, 10_001, ... (the same episodes for every algorithm and seed),
-on an env separate from the training env. Wall-clock time is training time: the time spent
-in evaluations is subtracted. A uniformly random policy is evaluated on the same episodes.
+(or ``--config benchmarks/experiments/<experiment>.yml``: the same options in a file, which
+flags beside it override) runs every (algorithm, seed) pair on this machine, evaluates each
+run every ``--eval-freq`` real steps with a fixed protocol, and writes
+``benchmarks/results/<experiment>.json`` and ``<experiment>.png``. The protocol, fixed
+before any run: the deterministic policy, 5 episodes whose resets are seeded 10_000,
+10_001, ... (the same episodes for every algorithm and seed), on an env separate from the
+training env. Wall-clock time is training time: the time spent in evaluations is subtracted.
+A uniformly random policy is evaluated on the same episodes.
 
 ``--workers 2`` runs two runs at a time, each pinned to its own core with ``--threads``
 torch threads; the JSON records which. ``--append`` adds runs to an existing experiment
-file (a run with the same label and seed is replaced), so that an experiment can be grown.
+file (a run with the same label and seed is replaced), so that an experiment can be grown;
+it refuses a file whose runs are of another code version
+(:func:`benchmarks.common.code_version`), so that a file's figures come from one code.
 
 ``--checkpoint-dir DIR`` saves each run every ``--checkpoint-freq`` steps (the model, its
 replay buffer and the evaluation curve so far, each written atomically), and ``--resume``
@@ -38,7 +42,16 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import sb3_dcpu.envs  # noqa: F401 (registers the sb3_dcpu/ task ids)
 from benchmarks.algos import AlgoSpec, hyperparameters
-from benchmarks.common import RESULTS, add_threads_argument, pyplot, run_info, set_threads, write_json
+from benchmarks.common import (
+    RESULTS,
+    add_config_argument,
+    add_threads_argument,
+    parse_with_config,
+    pyplot,
+    run_info,
+    set_threads,
+    write_json,
+)
 from sb3_dcpu.persistence import atomic_write
 
 EVAL_SEED = 10_000
@@ -278,8 +291,40 @@ def plot(result: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
+def appendable(path: Path, env_id: str, protocol: dict[str, Any], version: str | None) -> dict[str, Any] | None:
+    """
+    The result file at ``path`` to add runs to (``None`` if there is none yet), refused unless
+    its runs share the new runs' env, evaluation protocol and code version: one file holds one
+    experiment at one version of the code.
+
+    :param path: The result file.
+    :param env_id: The new runs' env.
+    :param protocol: The new runs' evaluation protocol.
+    :param version: The code version of this checkout (:func:`benchmarks.common.code_version`).
+    """
+    if not path.exists():
+        return None
+    previous = json.loads(path.read_text())
+    if previous["env"] != env_id or previous["protocol"] != protocol:
+        raise ValueError(f"{path} holds another env or eval protocol: use another --experiment name.")
+    versions = sorted({invocation.get("code_version") or "not recorded" for invocation in previous["invocations"]})
+    if version is None or versions != [version]:
+        raise ValueError(
+            f"{path} holds runs of code version {', '.join(versions)}, this checkout is code version "
+            f"{version or 'unknown (not a git checkout)'}: one file holds one version's runs. Use a new --experiment "
+            f"name, or delete {path} to run the experiment afresh at this version."
+        )
+    return previous
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, dict[str, Any] | None]:
+    """
+    The command's options and, with ``--config``, that file's content.
+
+    :param argv: The command line (default: this process's arguments).
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_config_argument(parser)
     parser.add_argument("--env", default="Pendulum-v1")
     parser.add_argument("--algos", nargs="+", default=["dcpu", "sac"], help="specs, see benchmarks/algos.py")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
@@ -296,17 +341,35 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--checkpoint-dir", type=Path, default=None, help="save every run here, for --resume")
     parser.add_argument("--checkpoint-freq", type=int, default=5000, help="real steps between saves")
     parser.add_argument("--resume", action="store_true", help="continue each run from its checkpoint")
-    args = parser.parse_args(argv)
+    args, config = parse_with_config(parser, argv)
     if args.resume and args.checkpoint_dir is None:
         parser.error("--resume needs --checkpoint-dir, the folder the runs were saved in")
     if args.checkpoint_dir is not None and (args.checkpoint_freq < 1 or args.checkpoint_freq % args.eval_freq):
         parser.error(f"--checkpoint-freq={args.checkpoint_freq} must be a positive multiple of --eval-freq={args.eval_freq}")
+    return args, config
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args, config = parse_args(argv)
     # Taken before the runs: the code they ran is the checkout's at this moment.
-    invocation = {**run_info("benchmarks.sample_efficiency", argv), "workers": args.workers, "threads": args.threads}
+    invocation = {
+        **run_info("benchmarks.sample_efficiency", argv),
+        "config": config,
+        "workers": args.workers,
+        "threads": args.threads,
+    }
     for spec in args.algos:
         AlgoSpec.parse(spec)  # a typo fails here, before hours of runs
     experiment = args.experiment or args.env
     path = args.out_dir / f"{experiment}.json"
+    protocol = {
+        "eval_freq": args.eval_freq,
+        "eval_episodes": args.eval_episodes,
+        "eval_seeds": [EVAL_SEED + i for i in range(args.eval_episodes)],
+        "deterministic": True,
+    }
+    if args.append:  # refused here, not after hours of runs
+        appendable(path, args.env, protocol, invocation["code_version"])
     jobs = [
         {
             "spec": spec,
@@ -341,20 +404,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "env": args.env,
         "max_episode_steps": args.max_episode_steps,
         "threshold": args.threshold,
-        "protocol": {
-            "eval_freq": args.eval_freq,
-            "eval_episodes": args.eval_episodes,
-            "eval_seeds": [EVAL_SEED + i for i in range(args.eval_episodes)],
-            "deterministic": True,
-        },
+        "protocol": protocol,
         "random_return": random_return(args.env, args.max_episode_steps, args.eval_episodes),
         "invocations": [],
         "runs": [],
     }
-    if args.append and path.exists():
-        previous = json.loads(path.read_text())
-        if previous["env"] != args.env or previous["protocol"] != result["protocol"]:
-            raise ValueError(f"{path} holds another env or eval protocol: use another --experiment name.")
+    # Read again: another sitting may have added runs meanwhile.
+    previous = appendable(path, args.env, protocol, invocation["code_version"]) if args.append else None
+    if previous is not None:
         new = {(run["label"], run["seed"]) for run in runs}
         result["invocations"] = previous["invocations"]
         result["runs"] = [run for run in previous["runs"] if (run["label"], run["seed"]) not in new]

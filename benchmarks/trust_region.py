@@ -1,6 +1,7 @@
 """How DCPU's trust regions bind: the KL of every policy handed on, against its threshold.
 
-``python -m benchmarks.trust_region --env Pendulum-v1 --steps 2500 --seeds 0 1 2`` trains DCPU
+``python -m benchmarks.trust_region --env Pendulum-v1 --steps 2500 --seeds 0 1 2`` (or
+``--config benchmarks/experiments/trust_region_<env>.yml``, the same options in a file) trains DCPU
 (``--algo``: a spec of ``benchmarks/algos.py``, by default the zoo entry) and records, for each
 constrained procedure and iteration, what :meth:`~sb3_dcpu.inner.base.InnerOptimizer.enforce_trust_region`
 handed on: its KL to the reference on the procedure's own model states, eta, whether the trust
@@ -17,7 +18,15 @@ from typing import Any
 import numpy as np
 
 from benchmarks.algos import dcpu_model
-from benchmarks.common import RESULTS, add_threads_argument, run_info, set_threads, write_json
+from benchmarks.common import (
+    RESULTS,
+    add_config_argument,
+    add_threads_argument,
+    parse_with_config,
+    run_info,
+    set_threads,
+    write_json,
+)
 
 
 def record_handed_on(model: Any) -> dict[str, list[dict[str, float]]]:
@@ -60,16 +69,27 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
+def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, dict[str, Any] | None]:
+    """
+    The command's options and, with ``--config``, that file's content.
+
+    :param argv: The command line (default: this process's arguments).
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_config_argument(parser)
     parser.add_argument("--env", default="Pendulum-v1")
     parser.add_argument("--algo", default="dcpu", help="a DCPU spec, e.g. dcpu:eta2='adaptive'")
     parser.add_argument("--steps", type=int, default=2500, help="real env steps, random ones included")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     add_threads_argument(parser)
     parser.add_argument("--out", type=Path, default=None, help="default: benchmarks/results/trust_region_<env>.json")
-    args = parser.parse_args(argv)
-    info = run_info("benchmarks.trust_region", argv)  # before the runs: the code they ran is the checkout's now
+    return parse_with_config(parser, argv)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args, config = parse_args(argv)
+    # Before the runs: the code they ran is the checkout's now.
+    info = {**run_info("benchmarks.trust_region", argv), "config": config}
     set_threads(args.threads)
     runs = []
     for seed in args.seeds:

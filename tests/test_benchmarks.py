@@ -1,14 +1,19 @@
 """The benchmark code on tiny budgets: it runs, writes valid JSON, the report reads it, the plots are PNGs."""
 
+import hashlib
+import importlib
 import itertools
 import json
 import re
+import subprocess
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 
-from benchmarks import fingerprint, iteration_profile, micro, report, sample_efficiency, saturation
+from benchmarks import common, fingerprint, iteration_profile, memory, micro, report, sample_efficiency, saturation
 from benchmarks.algos import AlgoSpec, hyperparameters
+from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
 from sb3_dcpu import DCPU
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -104,19 +109,133 @@ def test_sample_efficiency_writes_results_the_report_reads(
     # Every run passes a threshold of -1e9 at its first evaluation: 0 steps.
     assert "`sac:learning_starts=50,batch_size=16`" in table and "| 0 1 | 100 | 0 [0–0] |" in table
 
-    # --append replaces a (label, seed) pair and keeps the others.
-    sample_efficiency.main([*argv("1"), "--append"])
+    # --append replaces a (label, seed) pair and keeps the others; this time the options are an
+    # experiment file, with the seeds, the output folder and the workers given beside it.
+    config = tmp_path / "tiny.yml"
+    config.write_text(
+        "env: Pendulum-v1\n"
+        f"algos: ['sac:learning_starts=50,batch_size=16', 'dcpu:{TINY_DCPU}']\n"
+        "seeds: [7]\nsteps: 100\neval_freq: 50\neval_episodes: 1\nthreshold: -1e9\nexperiment: tiny\nthreads: 1\n"
+        "append: true\n"
+    )
+    sample_efficiency.main(["--config", str(config), "--seeds", "1", "--out-dir", str(tmp_path), "--workers", str(workers)])
     appended = json.loads((tmp_path / "tiny.json").read_text())
     assert len(appended["runs"]) == 4 and len(appended["invocations"]) == 2
     assert {run["invocation"] for run in appended["runs"] if run["seed"] == 1} == {1}
+    assert appended["invocations"][1]["config"]["seeds"] == [7] and "--config" in appended["invocations"][1]["command"]
+    assert appended["invocations"][0]["config"] is None
+    assert appended["invocations"][1]["code_version"] == common.code_version()
 
 
-def test_append_refuses_another_protocol(tmp_path: Path) -> None:
+def test_an_experiment_file_is_the_command_line_it_names(tmp_path: Path) -> None:
+    config = tmp_path / "experiment.yml"
+    config.write_text(
+        "env: Pendulum-v1\nalgos: [dcpu, 'sac:steps=10']\nseeds: [0, 1]\nthreshold: -200\nmax_episode_steps: null\n"
+    )
+    args, content = sample_efficiency.parse_args(["--config", str(config)])
+    assert (args.env, args.algos, args.seeds, args.threshold) == ("Pendulum-v1", ["dcpu", "sac:steps=10"], [0, 1], -200.0)
+    assert args.max_episode_steps is None and args.eval_freq == 250 and content["seeds"] == [0, 1]
+    args, _ = sample_efficiency.parse_args(["--config", str(config), "--seeds", "3", "--out-dir", str(tmp_path)])
+    assert args.seeds == [3] and args.out_dir == tmp_path and args.algos == ["dcpu", "sac:steps=10"]
+    for text, match in (("eval-freq: 10\n", "eval-freq is not an option"), ("- dcpu\n", "not a mapping")):
+        config.write_text(text)
+        with pytest.raises(ValueError, match=match):
+            sample_efficiency.parse_args(["--config", str(config)])
+
+
+def test_every_result_file_a_benchmark_can_rerun_has_its_experiment_file() -> None:
+    results = {path.stem: json.loads(path.read_text())["kind"] for path in RESULTS.glob("*.json")}
+    rerunnable = {stem for stem, kind in results.items() if kind in report.CONFIGURED}
+    assert rerunnable and rerunnable == {path.stem for path in EXPERIMENTS.glob("*.yml")}
+
+
+@pytest.mark.parametrize("config", sorted(EXPERIMENTS.glob("*.yml")), ids=lambda path: path.stem)
+def test_each_experiment_file_reruns_its_table(config: Path) -> None:
+    result = json.loads((RESULTS / f"{config.stem}.json").read_text())
+    args, _ = importlib.import_module(report.CONFIGURED[result["kind"]]).parse_args(["--config", str(config)])
+    assert args.env == result["env"] and args.threads == 1
+    if result["kind"] == "sample_efficiency":
+        protocol = (args.eval_freq, args.eval_episodes, args.threshold, args.max_episode_steps, args.experiment)
+        expected = (result["protocol"]["eval_freq"], result["protocol"]["eval_episodes"], result["threshold"])
+        assert protocol == (*expected, result["max_episode_steps"], config.stem)
+        assert {run["seed"] for run in result["runs"]} <= set(args.seeds)
+        specs, horizon = args.algos, args.max_episode_steps
+    else:
+        assert (args.algo, args.steps, args.seeds) == (result["algo"], result["steps"], result["seeds"])
+        specs, horizon = [args.algo], None
+    env = gym.make(args.env, max_episode_steps=horizon) if horizon else gym.make(args.env)
+    for spec in specs:  # each builds its model with the code as it is
+        parsed = AlgoSpec.parse(spec)
+        algo_class, kwargs, _ = hyperparameters(parsed, args.env, parsed.steps or args.steps)
+        algo_class("MlpPolicy", env, **kwargs, _init_setup_model=False)
+
+
+@pytest.mark.parametrize("change", ["protocol", "code version", "code version not recorded"])
+def test_append_refuses_another_protocol_or_code_version(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, change: str) -> None:
     argv = ["--algos", f"dcpu:{TINY_DCPU}", "--seeds", "0", "--steps", "50", "--eval-freq", "50"]
     argv += ["--eval-episodes", "1", "--out-dir", str(tmp_path), "--experiment", "x"]
     sample_efficiency.main(argv)
-    with pytest.raises(ValueError, match="another env or eval protocol"):
-        sample_efficiency.main([*argv[:-6], "--eval-episodes", "2", *argv[-4:], "--append"])
+    path = tmp_path / "x.json"
+    if change == "protocol":
+        argv[argv.index("--eval-episodes") + 1] = "2"
+        match = "another env or eval protocol"
+    else:
+        result = json.loads(path.read_text())
+        recorded = "0" * 40 if change == "code version" else None
+        result["invocations"][0]["code_version"] = recorded
+        path.write_text(json.dumps(result))
+        match = f"code version {recorded or 'not recorded'}, this checkout is code version {common.code_version()}: "
+        match += ".* new --experiment name, or delete"
+
+    def run_one(job: dict) -> dict:
+        raise AssertionError("the refusal comes before any run")
+
+    monkeypatch.setattr(sample_efficiency, "run_one", run_one)
+    with pytest.raises(ValueError, match=match):
+        sample_efficiency.main([*argv, "--append"])
+
+
+@pytest.mark.parametrize(
+    "changed, kept",
+    [
+        ("sb3_dcpu/dcpu.py", False),
+        ("zoo_hyperparams/dcpu.yml", False),
+        ("benchmarks/algos.py", False),
+        ("sb3_dcpu/new_module.py", False),  # not yet committed, still code
+        ("benchmarks/report.py", True),
+        ("benchmarks/README.md", True),
+        ("docs/index.md", True),
+        ("sb3_dcpu/__pycache__/dcpu.pyc", True),  # ignored
+    ],
+)
+def test_the_code_version_follows_the_code_only(
+    tmp_path: Path, tmp_path_factory: pytest.TempPathFactory, changed: str, kept: bool
+) -> None:
+    files = ["sb3_dcpu/dcpu.py", "zoo_hyperparams/dcpu.yml", "benchmarks/algos.py", "benchmarks/report.py"]
+    files += ["benchmarks/README.md", "docs/index.md", ".gitignore"]
+    for name in files:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("__pycache__/\n" if name == ".gitignore" else f"{name}\n")
+    (tmp_path / "sb3_dcpu" / "zoo").mkdir()
+    (tmp_path / "sb3_dcpu" / "zoo" / "dcpu.yml").symlink_to("../../zoo_hyperparams/dcpu.yml")
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=test", "-c", "user.email=test@example.com"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "code"], check=True)
+    before = common.code_version(tmp_path)
+    # A clean checkout's version is its commit's: computed from `git ls-tree -r` as the docstring says.
+    tree = subprocess.run(
+        [*git, "ls-tree", "-r", "HEAD", "--", "sb3_dcpu", "zoo_hyperparams", "benchmarks/algos.py"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    entries = sorted((path, meta.split()[2]) for meta, path in (line.split("\t") for line in tree.splitlines()))
+    assert before == hashlib.sha1("".join(f"{blob} {path}\n" for path, blob in entries).encode()).hexdigest()
+    (tmp_path / changed).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / changed).write_text("changed\n")
+    assert (common.code_version(tmp_path) == before) == kept
+    assert common.code_version(tmp_path_factory.mktemp("not_a_checkout")) is None
 
 
 def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
@@ -150,6 +269,22 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
         change = point["mean_abs_action_change"]
         assert set(change) == {"0.5", "3.0"} and 0 < change["0.5"] < 2 and 0 < change["3.0"] < 2
 
+    memory.main(
+        [
+            "--env",
+            "Pendulum-v1",
+            "--steps",
+            "100",
+            "--buffer-size",
+            "50",
+            "--every",
+            "25",
+            "--out",
+            str(tmp_path / "memory.json"),
+        ]
+    )
+    assert (tmp_path / "memory.png").read_bytes()[:8] == PNG_SIGNATURE
+
     readme, page = tmp_path / "README.md", tmp_path / "page.md"
     readme.write_text(f"intro\n{report.BEGIN}\nold\n{report.END}\noutro\n")
     report.main(["--results", str(tmp_path), "--out", str(page), "--readme", str(readme), "--headline", "profile"])
@@ -159,6 +294,7 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
     generated = page.read_text()
     assert generated.startswith(report.PAGE_HEAD)
     assert "| model training step" in generated and "| **total** |" in generated and "action change, std 3.0" in generated
+    assert "| replay buffer full | 50 |" in generated and "![Pendulum-v1: resident memory" in generated
     readme.write_text("no markers")
     with pytest.raises(ValueError, match="no <!-- benchmarks:begin -->"):
         report.main(["--results", str(tmp_path), "--out", str(page), "--readme", str(readme)])
@@ -170,6 +306,16 @@ def test_the_committed_benchmark_page_is_what_the_report_generates(tmp_path: Pat
     report.main(["--out", str(regenerated)])
     assert regenerated.read_text() == committed.read_text(), (
         "benchmarks/README.md is not what `python -m benchmarks.report` writes: regenerate it."
+    )
+
+
+def test_the_committed_readme_block_is_what_the_report_generates() -> None:
+    readme = ROOT / "README.md"
+    block = readme.read_text().split(report.BEGIN, 1)[1].split(report.END, 1)[0]
+    headline = re.search(r"<sub>`(.+?)\.json`", block).group(1)
+    assert block == f"\n{report.report(RESULTS, ROOT, only=headline)}\n", (
+        f"README.md's benchmarks block is not what `python -m benchmarks.report --readme README.md --headline {headline}` "
+        "writes: regenerate it."
     )
 
 

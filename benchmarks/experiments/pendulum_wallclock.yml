@@ -1,0 +1,13 @@
+# benchmarks/results/pendulum_wallclock.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/pendulum_wallclock.yml
+experiment: pendulum_wallclock
+env: Pendulum-v1
+algos:
+  - "sac:steps=5000"
+  - "dcpu:policy_kwargs={'net_arch':[64,64]}"
+  - "dcpu:policy_kwargs={'net_arch':[64,64]},model_max_epochs=50"
+steps: 2000
+seeds: [0, 1, 2]
+eval_freq: 250
+eval_episodes: 5
+threshold: -200
+threads: 1
