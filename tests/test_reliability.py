@@ -445,6 +445,40 @@ def test_observations_far_outside_the_box_warn_once(scale, warned):
         assert "at reset, env index 0" in messages[0] and "the bounds are [-1, 1]" in messages[0]
 
 
+class _PoisonedAtStep2(gym.Env):
+    """Finite everywhere, but for ``what`` at the second step."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+
+    def __init__(self, what: str | None) -> None:
+        self.what, self.steps = what, 0
+
+    def reset(self, seed=None, options=None):
+        return np.zeros(3, dtype=np.float32), {}
+
+    def step(self, action):
+        self.steps += 1
+        poisoned = self.steps == 2
+        obs = np.full(3, np.nan if poisoned and self.what in ("observation", "terminal observation") else 0.0, np.float32)
+        reward = np.nan if poisoned and self.what == "reward" else 0.0
+        return obs, reward, poisoned and self.what == "terminal observation", False, {}
+
+
+@pytest.mark.parametrize("what", ["observation", "reward", "terminal observation", "action"])
+def test_the_finite_check_names_the_value_the_step_and_the_env(what):
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan
+
+    env = VecCheckFinite(DummyVecEnv([lambda: _PoisonedAtStep2(None), lambda: _PoisonedAtStep2(what)]))
+    assert isinstance(env, VecCheckNan)
+    env.reset()
+    env.step(np.zeros((2, 1), dtype=np.float32))
+    actions = np.array([[0.0], [np.nan if what == "action" else 0.0]], dtype=np.float32)
+    source = "was given a non-finite action" if what == "action" else f"returned a non-finite {what}"
+    with pytest.raises(ValueError, match=f"{source} at step 2 .*, env index 1: .* stay clean: "):
+        env.step(actions)
+
+
 def test_ctrl_c_inside_the_line_search_leaves_the_updated_policy_whole(tiny_kwargs):
     model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
     learner = model.conservative_learner

@@ -5,14 +5,19 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecCheckNan, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
+# The singular names of what VecCheckNan checks, for the error messages.
+_WHAT = {"actions": "action", "observations": "observation", "rewards": "reward", "dones": "done"}
+_ENV_FIX = "fix the env, or wrap it to replace or clip such values (for example gymnasium.wrappers.TransformObservation)"
 
-class VecCheckFinite(VecEnvWrapper):
+
+class VecCheckFinite(VecCheckNan):
     """
-    Raise a ``ValueError`` at the first NaN or inf observation or reward, naming the step and
-    the env, before it can reach the replay buffer (and from there the dynamics model).
+    SB3's ``VecCheckNan`` raising a ``ValueError`` at the first NaN or inf action, observation
+    (terminal observations included) or reward, with a message naming the step, the env and
+    the fix, before the value can reach the replay buffer (and from there the dynamics model).
 
     Warn once (``UserWarning``) at the first observation far outside the finite bounds of the
     observation space: more than :attr:`FAR` times the width of the bounds beyond them, a sign
@@ -24,39 +29,59 @@ class VecCheckFinite(VecEnvWrapper):
     FAR = 10.0
 
     def __init__(self, venv: VecEnv) -> None:
-        super().__init__(venv)
+        super().__init__(venv, raise_exception=True, check_inf=True)
         self.num_steps = 0
         self._warned_out_of_bounds = False
 
     def reset(self) -> VecEnvObs:
-        obs = self.venv.reset()
-        self._check("observation", obs, "reset")
+        obs = super().reset()
         self._check_bounds(obs, "reset")
         return obs
 
     def step_wait(self) -> VecEnvStepReturn:
-        obs, rewards, dones, infos = self.venv.step_wait()
-        self.num_steps += 1
-        where = f"step {self.num_steps} (counted over this VecEnv's life)"
-        self._check("observation", obs, where)
-        self._check("reward", rewards, where)
+        self.num_steps += 1  # before VecCheckNan's check, whose message names the step
+        obs, rewards, dones, infos = super().step_wait()
+        where = self._where("step_wait")
         self._check_bounds(obs, where)
-        for info in infos:
-            if "terminal_observation" in info:
-                self._check("terminal observation", info["terminal_observation"][None], where)
+        ended = [i for i, info in enumerate(infos) if "terminal_observation" in info]
+        if ended:
+            terminal = np.stack([infos[i]["terminal_observation"] for i in ended])
+            self._raise_if_nonfinite("terminal observation", terminal, where, env_indices=ended)
         return obs, rewards, dones, infos
 
+    def _check_val(self, event: str, **kwargs: Any) -> None:
+        # VecCheckNan's one check of every event (the actions at step_async, the observations and
+        # rewards at step_wait and reset), raising with DCPU's message instead of its own.
+        for name, values in kwargs.items():
+            self._raise_if_nonfinite(_WHAT.get(name, name), values, self._where(event))
+
+    def _where(self, event: str) -> str:
+        if event == "reset":
+            return "reset"
+        step = self.num_steps + (event == "step_async")  # the actions of the step about to be taken
+        return f"step {step} (counted over this VecEnv's life)"
+
     @staticmethod
-    def _check(what: str, values: Any, where: str) -> None:
+    def _raise_if_nonfinite(what: str, values: Any, where: str, env_indices: list[int] | None = None) -> None:
+        """
+        :param what: What ``values`` are, for the message.
+        :param values: One row per env (or per env of ``env_indices``).
+        :param where: When they were seen, for the message.
+        :param env_indices: The env of each row (``None``: row ``i`` is env ``i``).
+        """
         array = np.asarray(values, dtype=np.float64)
         finite = np.isfinite(array.reshape(len(array), -1)).all(axis=1)
-        if not finite.all():
-            env_index = int(np.flatnonzero(~finite)[0])
-            raise ValueError(
-                f"The env returned a non-finite {what} at {where}, env index {env_index}: {array[env_index]}. "
-                "DCPU stops here so that the replay buffer and the dynamics model stay clean: fix the env, or wrap "
-                "it to replace or clip such values (for example gymnasium.wrappers.TransformObservation)."
-            )
+        if finite.all():
+            return
+        row = int(np.flatnonzero(~finite)[0])
+        env_index = row if env_indices is None else env_indices[row]
+        source, fix = f"returned a non-finite {what}", _ENV_FIX
+        if what == "action":
+            source, fix = "was given a non-finite action", "check the policy (or the actions passed to step)"
+        raise ValueError(
+            f"The env {source} at {where}, env index {env_index}: {array[row]}. DCPU stops here so that the "
+            f"replay buffer and the dynamics model stay clean: {fix}."
+        )
 
     def _check_bounds(self, obs: Any, where: str) -> None:
         space = self.observation_space
