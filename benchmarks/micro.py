@@ -26,6 +26,8 @@ from stable_baselines3.common.logger import Logger
 from benchmarks.common import RESULTS, add_threads_argument, run_info, set_threads, write_json
 from sb3_dcpu import DCPU
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+from sb3_dcpu.dynamics.model_env import ModelEnv
+from sb3_dcpu.dynamics.trainer import ModelTrainer
 
 
 def milliseconds(fn: Callable[[], Any], number: int, repeats: int) -> float:
@@ -66,22 +68,24 @@ def model_cases(env_id: str, number: int, repeats: int, batch: int, rollout_batc
     env = gym.make(env_id)
     obs_dim, action_dim = env.observation_space.shape[0], env.action_space.shape[0]  # type: ignore[index]
     model = DynamicsEnsemble(obs_dim, action_dim)  # DCPU's default ensemble: 5 x (5 x 200)
+    optimizer = ModelTrainer(model).optimizer
     E = model.ensemble_size
     inputs = th.randn(E, batch, obs_dim + action_dim)
     targets = th.randn(E, batch, model.out_dim)
 
     def train_step() -> None:
-        loss = model._loss(inputs, targets)
-        model.optimizer.zero_grad(set_to_none=True)
+        loss = model.loss(inputs, targets)
+        optimizer.zero_grad(set_to_none=True)
         loss.sum().backward()
-        model.optimizer.step()
+        optimizer.step()
 
     obs = th.randn(rollout_batch, obs_dim)
     actions = th.rand(rollout_batch, action_dim) * 2 - 1
+    model_env = ModelEnv(model, mode="ensemble")
 
     @th.inference_mode()
     def predict() -> None:
-        model.step(obs, actions, mode="ensemble")
+        model_env.step(obs, actions)
 
     shapes = layer_shapes(model)
     train_ms = milliseconds(train_step, number, repeats)

@@ -18,14 +18,16 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
-from stable_baselines3.common.save_util import json_to_data, recursive_getattr
+from stable_baselines3.common.save_util import json_to_data, load_from_zip_file, recursive_getattr
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
 from sb3_dcpu.config import EXPLORATION_MODES, Unsupported, validate_hyperparameters
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble, ModelType
+from sb3_dcpu.dynamics.model_env import ModelEnv
 from sb3_dcpu.dynamics.reward import RewardFn, reward_fn_for
 from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
+from sb3_dcpu.dynamics.trainer import ModelTrainer
 from sb3_dcpu.envs.finite import VecCheckFinite
 from sb3_dcpu.guards import Snapshot
 from sb3_dcpu.inner.base import InnerOptimizer, Procedure
@@ -36,7 +38,7 @@ from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
 from sb3_dcpu.persistence import atomic_write, with_suffix
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
-from sb3_dcpu.rollouts import ModelBuffer, ModelStepper, RolloutLength, max_rollout_length, rollout_length_at
+from sb3_dcpu.rollouts import ModelBuffer, RolloutLength, max_rollout_length, rollout_length_at
 from sb3_dcpu.trust_regions import TrustRegion, TrustRegionSpec, make_trust_region
 
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
@@ -571,9 +573,19 @@ class DCPU(OffPolicyAlgorithm):
             hidden_sizes=self.model_hidden_sizes,
             model_type=self.model_type,
             learn_reward=self.reward_fn is None,
+        ).to(self.device)
+        self.model_trainer = ModelTrainer(
+            self.dynamics,
             learning_rate=self.model_learning_rate,
             weight_decay=self.model_weight_decay,
-        ).to(self.device)
+            batch_size=self.model_batch_size,
+            max_epochs=self.model_max_epochs,
+            max_steps=self.model_fit_steps,
+            patience=self.model_patience,
+            holdout_ratio=self.model_holdout_ratio,
+            bootstrap=self.model_bootstrap,
+            calibrate=self.calibrate,
+        )
 
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
@@ -586,7 +598,6 @@ class DCPU(OffPolicyAlgorithm):
         self.planner: ModelPredictiveControl | None = None
         if self.inner_optimizer == "mpc":
             self.planner = ModelPredictiveControl(
-                self.dynamics,
                 horizon=self.mpc_horizon,
                 population=self.mpc_population,
                 elites=self.mpc_elites,
@@ -594,9 +605,6 @@ class DCPU(OffPolicyAlgorithm):
                 init_std=DEFAULT_INIT_STD[self.mpc_search_space] if self.mpc_init_std is None else self.mpc_init_std,
                 search_space=self.mpc_search_space,
                 gamma=self.gamma,
-                reward_fn=self.reward_fn,  # type: ignore[arg-type]
-                termination_fn=self.termination_fn,  # type: ignore[arg-type]
-                unscale_action=self._unscale_action,
             )
         # greedy, psrl and ofu log their single update under their own name; the KL to
         # pi_{t-1} of their unconstrained update is only logged (how far one iteration moves).
@@ -668,6 +676,7 @@ class DCPU(OffPolicyAlgorithm):
             "critic",
             "critic_target",
             "dynamics",
+            "model_trainer",
             "local_trust_region",
             "conservative_trust_region",
             "local_learner",
@@ -685,7 +694,7 @@ class DCPU(OffPolicyAlgorithm):
             "policy.actor_q.optimizer",
             "policy.critic_q.optimizer",
             "dynamics",
-            "dynamics.optimizer",
+            "model_trainer.optimizer",
         ]
         # The ensemble's integer state is kept out of its state dict (SB3 assumes floats there).
         variables: list[str] = ["dynamics.elite_indices", "dynamics.fitted"]
@@ -788,7 +797,7 @@ class DCPU(OffPolicyAlgorithm):
         assert isinstance(obs_tensor, th.Tensor)  # DCPU accepts only Box observations
         assert self.planner is not None  # inner_optimizer="mpc", checked above
         with self._timed("planner"):
-            plan = self.planner.plan(self.policy.actor, obs_tensor.float(), "ensemble")
+            plan = self.planner.plan(self.policy.actor, obs_tensor.float(), self._model_env("ensemble"))
         self.planner_steps += plan.actions.shape[0]
         actions = self.policy.unscale_action(plan.actions[:, 0].cpu().numpy())
         actions = np.clip(actions, self.action_space.low, self.action_space.high)  # type: ignore[attr-defined]
@@ -840,12 +849,18 @@ class DCPU(OffPolicyAlgorithm):
         learned entropy coefficients (``log_ent_coef``) and dual variables (``log_lambda``) are not
         among them; ``save`` and ``load`` keep them (as ``pytorch_variables``).
         """
+        if not isinstance(load_path_or_dict, dict):  # read here, so that older zips are converted too
+            _, load_path_or_dict, _ = load_from_zip_file(load_path_or_dict, load_data=False, device=device)
         legacy: dict[str, th.Tensor] = {}
-        if isinstance(load_path_or_dict, dict) and "dynamics" in load_path_or_dict:
+        if "dynamics" in load_path_or_dict:
             # Zips of sb3-dcpu 0.1.0 kept the ensemble's integer state in its state dict.
             dynamics = dict(load_path_or_dict["dynamics"])
             legacy = {name: dynamics.pop(name) for name in ("elite_indices", "fitted") if name in dynamics}
             load_path_or_dict = {**load_path_or_dict, "dynamics": dynamics}
+        if "dynamics.optimizer" in load_path_or_dict:
+            # Older zips (0.1.0) name the model's optimizer after the ensemble, which held it then.
+            load_path_or_dict = {**load_path_or_dict}
+            load_path_or_dict["model_trainer.optimizer"] = load_path_or_dict.pop("dynamics.optimizer")
         snapshot = Snapshot([recursive_getattr(self, name) for name in self._get_torch_save_params()[0]])
         try:
             super().set_parameters(load_path_or_dict, exact_match, device)
@@ -890,19 +905,8 @@ class DCPU(OffPolicyAlgorithm):
                 "Load the buffer saved with this model's env."
             )
 
-    def _holdout_mask(self) -> th.Tensor:
-        """
-        Which real transitions the model fit holds out: a fixed pseudo-random function of each
-        transition's place in the replay buffer (Knuth's multiplicative hash), so a transition
-        is held out, or not, for as long as it is stored, and nothing needs saving.
-        """
-        rb = self.replay_buffer
-        n = (rb.buffer_size if rb.full else rb.pos) * rb.n_envs
-        index = th.arange(n, dtype=th.int64, device=self.device)
-        return (index * 2654435761) % 2**32 < int(self.model_holdout_ratio * 2**32)
-
     def _real_transitions(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
-        """All real transitions of the replay buffer, flattened over envs."""
+        """All real transitions of the replay buffer, flattened over envs (in the order of their places in it)."""
         rb = self.replay_buffer
         n = rb.buffer_size if rb.full else rb.pos
 
@@ -923,43 +927,29 @@ class DCPU(OffPolicyAlgorithm):
 
     def _fit_dynamics(self) -> None:
         with self._timed("model_fit"):
-            stats = self.dynamics.fit(
-                *self._real_transitions(),
-                batch_size=self.model_batch_size,
-                max_epochs=self.model_max_epochs,
-                patience=self.model_patience,
-                holdout_ratio=self.model_holdout_ratio,
-                bootstrap=self.model_bootstrap,
-                calibrate=self.calibrate,
-                holdout=self._holdout_mask(),
-                max_steps=self.model_fit_steps,
-            )
+            transitions = self._real_transitions()
+            # Held out by their places in the replay buffer: the same transitions at every fit.
+            holdout = self.model_trainer.indexed_holdout(len(transitions[0]), self.device)
+            stats = self.model_trainer.fit(*transitions, holdout=holdout)
         self._last_model_fit_step = self.num_timesteps
-        self._record_divergence("the dynamics model fit", stats["diverged"])
-        self.logger.record("model/dropped_nonfinite", stats["dropped_nonfinite"])
-        self.logger.record("model/train_loss", stats["train_loss"])
-        self.logger.record("model/holdout_loss", stats["holdout_loss"])
-        self.logger.record("model/epochs", stats["epochs"])
-        self.logger.record("model/steps", stats["steps"])
-        self.logger.record("model/fit_seconds", stats["seconds"])
-        self.logger.record("model/n_train", stats["n_train"])
-        for key in ("calibration_error_before", "calibration_error_after"):
-            if key in stats:
-                self.logger.record(f"model/{key}", stats[key])
+        self._record_divergence("the dynamics model fit", stats.diverged)
+        self.logger.record("model/dropped_nonfinite", stats.dropped_nonfinite)
+        self.logger.record("model/train_loss", stats.train_loss)
+        self.logger.record("model/holdout_loss", stats.holdout_loss)
+        self.logger.record("model/epochs", stats.epochs)
+        self.logger.record("model/steps", stats.steps)
+        self.logger.record("model/fit_seconds", stats.seconds)
+        self.logger.record("model/n_train", stats.n_train)
+        if stats.calibration_error_after is not None:
+            self.logger.record("model/calibration_error_before", stats.calibration_error_before)
+            self.logger.record("model/calibration_error_after", stats.calibration_error_after)
 
     def _unscale_action(self, actions: th.Tensor) -> th.Tensor:
         return self._action_low + 0.5 * (actions + 1.0) * (self._action_high - self._action_low)
 
-    def _improve(
-        self, learner: InnerOptimizer, mode: str, gradient_steps: int, batch_size: int, member: int | None = None
-    ) -> float:
-        """
-        One procedure: the learner's own model data and updates, then its policy handed on
-        through the trust region, measured on the procedure's own states.
-
-        :return: The width of the ensemble's confidence set along the procedure's rollouts (omega).
-        """
-        stepper = ModelStepper(
+    def _model_env(self, mode: str, member: int | None = None) -> ModelEnv:
+        """The dynamics ensemble with the task's reward and termination, stepped in ``mode``."""
+        return ModelEnv(
             self.dynamics,
             mode=mode,
             member=member,
@@ -970,8 +960,19 @@ class DCPU(OffPolicyAlgorithm):
             beta=self.ofu_beta,
             epistemic=self.ofu_sigma == "epistemic",
         )
+
+    def _improve(
+        self, learner: InnerOptimizer, mode: str, gradient_steps: int, batch_size: int, member: int | None = None
+    ) -> float:
+        """
+        One procedure: the learner's own model data and updates, then its policy handed on
+        through the trust region, measured on the procedure's own states.
+
+        :return: The width of the ensemble's confidence set along the procedure's rollouts (omega).
+        """
+        model_env = self._model_env(mode, member)
         procedure = Procedure(
-            stepper,
+            model_env,
             self._sample_real,
             self.rollout_batch_size,
             rollout_length_at(self.rollout_length, self.num_timesteps),
@@ -990,8 +991,8 @@ class DCPU(OffPolicyAlgorithm):
             self.logger.record(f"{learner.name}/improvement", handed_on.improvement)
         eta = learner.trust_region.current_eta()
         self.logger.record(f"{learner.name}/eta", float("nan") if eta is None else eta)
-        if stepper.nonfinite:
-            self.logger.record("model/nonfinite_predictions", stepper.nonfinite)
+        if model_env.nonfinite:
+            self.logger.record("model/nonfinite_predictions", model_env.nonfinite)
         return omega
 
     def _record_divergence(self, part: str, diverged: bool) -> None:

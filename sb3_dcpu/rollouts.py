@@ -8,9 +8,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import gaussian_log_prob
-from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
-from sb3_dcpu.dynamics.reward import RewardFn
-from sb3_dcpu.dynamics.termination import TerminationFn
+from sb3_dcpu.dynamics.model_env import ModelEnv
 
 RolloutLength = int | tuple[int, int, int, int]
 
@@ -88,88 +86,6 @@ def max_rollout_length(schedule: RolloutLength) -> int:
     return schedule if isinstance(schedule, int) else max(schedule[2:])
 
 
-class ModelTransition(NamedTuple):
-    next_obs: th.Tensor
-    rewards: th.Tensor
-    dones: th.Tensor
-    finite: th.Tensor
-    """False where the model predicted NaN/inf (those values are zeroed: discard them)."""
-    disagreement: th.Tensor
-
-
-class ModelStepper:
-    """
-    One model transition for a batch of states and (learner-scale) actions: the dynamics
-    ensemble plus the known reward and termination functions, where given.
-
-    :param dynamics: The fitted ensemble.
-    :param mode: ``"mean"``, ``"ensemble"``, ``"member"`` or ``"optimistic"`` (see :meth:`DynamicsEnsemble.step`).
-    :param member: The member for ``mode="member"``.
-    :param reward_fn: Known reward ``(obs, env_action, next_obs) -> [n]``; else the learned one.
-    :param termination_fn: Known termination ``(obs, env_action, next_obs) -> [n] bool``.
-    :param unscale_action: Maps buffer-scale actions to env actions for the two functions.
-    :param hallucination_dim: Trailing policy outputs that are hallucinated controls ``u``
-        (``mode="optimistic"``); the model and the two functions see only the real action.
-    :param beta: Confidence-set width of ``mode="optimistic"``.
-    :param epistemic: ``mode="optimistic"``'s sigma: the members' spread (HUCRL) or, if
-        ``False``, the moment-matched total std.
-    """
-
-    def __init__(
-        self,
-        dynamics: DynamicsEnsemble,
-        mode: str = "ensemble",
-        member: int | None = None,
-        reward_fn: RewardFn | None = None,
-        termination_fn: TerminationFn | None = None,
-        unscale_action: Callable[[th.Tensor], th.Tensor] | None = None,
-        hallucination_dim: int = 0,
-        beta: float = 1.0,
-        epistemic: bool = True,
-    ) -> None:
-        self.dynamics = dynamics
-        self.mode = mode
-        self.member = member
-        self.reward_fn = reward_fn
-        self.termination_fn = termination_fn
-        self.unscale_action = unscale_action
-        self.hallucination_dim = hallucination_dim
-        self.beta = beta
-        self.epistemic = epistemic
-        self.nonfinite = 0  # predictions discarded for NaN/inf
-
-    def draw_members(self, n: int) -> th.Tensor | None:
-        """
-        With ``mode="ensemble"``, one elite member for each of ``n`` trajectories (the paper's
-        Algorithm 2: a trajectory is rolled out in one sampled model, so that values estimate
-        ``E_f[V^f_pi]``, not the value of the mixture MDP); ``None`` in the other modes.
-        """
-        return self.dynamics.draw_members(n) if self.mode == "ensemble" else None
-
-    def __call__(self, obs: th.Tensor, actions: th.Tensor, members: th.Tensor | None = None) -> ModelTransition:
-        """
-        :param obs: ``[n, obs_dim]`` states.
-        :param actions: ``[n, action_dim (+ hallucination_dim)]`` learner-scale actions.
-        :param members: With ``mode="ensemble"``, each row's member (:meth:`draw_members`);
-            ``None`` draws a member per row for this step alone.
-        """
-        real_actions = actions[:, : actions.shape[1] - self.hallucination_dim]
-        hallucination = actions[:, real_actions.shape[1] :] if self.hallucination_dim else None
-        member = members if self.mode == "ensemble" else self.member
-        step = self.dynamics.step(obs, real_actions, self.mode, member, hallucination, self.beta, self.epistemic)
-        env_actions = real_actions if self.unscale_action is None else self.unscale_action(real_actions)
-        rewards = step.reward if self.reward_fn is None else self.reward_fn(obs, env_actions, step.next_obs)
-        assert rewards is not None, "The ensemble learns no reward, so a reward_fn is required."
-        if self.termination_fn is None:
-            dones = th.zeros(obs.shape[0], dtype=th.bool, device=obs.device)
-        else:
-            dones = self.termination_fn(obs, env_actions, step.next_obs)
-        finite = th.isfinite(step.next_obs).all(dim=1) & th.isfinite(rewards)
-        self.nonfinite += int((~finite).sum())
-        next_obs, rewards = th.nan_to_num(step.next_obs), th.nan_to_num(rewards)
-        return ModelTransition(next_obs, rewards, dones, finite, th.nan_to_num(step.disagreement))
-
-
 class Rollouts(NamedTuple):
     """What a batch of branched rollouts visited."""
 
@@ -181,7 +97,7 @@ class Rollouts(NamedTuple):
 
 @th.inference_mode()
 def branched_rollouts(
-    stepper: ModelStepper,
+    model_env: ModelEnv,
     policy: Callable[[th.Tensor], th.Tensor],
     start_obs: th.Tensor,
     length: int,
@@ -192,20 +108,20 @@ def branched_rollouts(
     adding every transition to ``buffer`` (off-policy learners). Rollouts stop where they
     terminate; with ``mode="ensemble"`` each keeps one elite member throughout.
 
-    :param stepper: The model transition.
+    :param model_env: The model and the mode it is stepped in.
     :param policy: Maps observations to (sampled) actions in the replay buffer's scale.
     :param start_obs: ``[n, obs_dim]`` real states to branch from.
     :param length: Steps per rollout.
     :param buffer: Where transitions go (``None``: only the visited states are returned).
     """
     obs = start_obs
-    members = stepper.draw_members(obs.shape[0])
+    members = model_env.draw_members(obs.shape[0])
     visited, disagreements = [], []
     for _ in range(length):
         if obs.shape[0] == 0:
             break
         actions = policy(obs)
-        transition = stepper(obs, actions, members)
+        transition = model_env.step(obs, actions, members)
         keep = transition.finite
         if buffer is not None:
             buffer.add(obs[keep], actions[keep], transition.rewards[keep], transition.next_obs[keep], transition.dones[keep])
@@ -235,26 +151,26 @@ class Trajectories(NamedTuple):
 
 
 @th.inference_mode()
-def imagined_trajectories(stepper: ModelStepper, actor: Actor, start_obs: th.Tensor, length: int) -> Trajectories:
+def imagined_trajectories(model_env: ModelEnv, actor: Actor, start_obs: th.Tensor, length: int) -> Trajectories:
     """
     Sample ``length``-step trajectories of ``actor`` in the model from every start state at
     once, keeping the batch shape (terminated rollouts are masked, not dropped); with
     ``mode="ensemble"`` each trajectory keeps one elite member throughout.
 
-    :param stepper: The model transition.
+    :param model_env: The model and the mode it is stepped in.
     :param actor: A tanh-squashed Gaussian actor.
     :param start_obs: ``[n, obs_dim]`` real states.
     :param length: Horizon.
     """
     obs = start_obs
-    members = stepper.draw_members(obs.shape[0])
+    members = model_env.draw_members(obs.shape[0])
     valid = th.ones(obs.shape[0], dtype=th.bool, device=obs.device)
     columns: dict[str, list[th.Tensor]] = {key: [] for key in ("obs", "gaussian", "log_prob", "reward", "done", "valid")}
     disagreements = []
     for _ in range(length):
         mean, log_std, _ = actor.get_action_dist_params(obs)
         gaussian = mean + log_std.exp() * th.randn_like(mean)
-        transition = stepper(obs, th.tanh(gaussian), members)
+        transition = model_env.step(obs, th.tanh(gaussian), members)
         for key, value in zip(
             columns,
             (

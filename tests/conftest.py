@@ -1,6 +1,6 @@
-"""Shared fixtures: a tiny DCPU configuration that runs a full iteration in well under a second."""
+"""Shared fixtures: a tiny DCPU configuration that runs a full iteration in well under a second, known transitions."""
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -29,6 +29,23 @@ TINY: dict[str, Any] = dict(
 @pytest.fixture
 def tiny_kwargs() -> dict[str, Any]:
     return {**TINY, "policy_kwargs": dict(TINY["policy_kwargs"])}
+
+
+def _smooth_transitions(n: int, noise: float = 0.0, seed: int = 0) -> tuple[th.Tensor, ...]:
+    """``(obs, actions, next_obs, rewards)`` of a smooth 2-D system with Gaussian noise of std ``noise`` on the states."""
+    gen = th.Generator().manual_seed(seed)
+    obs = th.rand(n, 2, generator=gen) * 4 - 2
+    actions = th.rand(n, 1, generator=gen) * 2 - 1
+    delta = th.stack([th.sin(obs[:, 0]) + 0.5 * actions[:, 0], 0.3 * obs[:, 1] * obs[:, 0]], dim=1)
+    next_obs = obs + delta + noise * th.randn(n, 2, generator=gen)
+    rewards = -(obs**2).sum(dim=1) - 0.1 * actions[:, 0] ** 2
+    return obs, actions, next_obs, rewards
+
+
+@pytest.fixture
+def transitions() -> Callable[..., tuple[th.Tensor, ...]]:
+    """Makes transitions of a known smooth system: ``transitions(n, noise=0.0, seed=0)``."""
+    return _smooth_transitions
 
 
 @pytest.fixture(autouse=True)

@@ -5,8 +5,8 @@ import pytest
 import torch as th
 
 from sb3_dcpu import DCPU
+from sb3_dcpu.dynamics.model_env import ModelEnv
 from sb3_dcpu.inner.planning import SEARCH_SPACES, ModelPredictiveControl, cem
-from sb3_dcpu.rollouts import ModelStepper
 
 
 def test_cem_finds_the_optimum_of_a_quadratic() -> None:
@@ -36,21 +36,18 @@ def test_planner_finds_the_best_action_of_a_known_reward(tiny_kwargs, search_spa
     model.learn(100)
     target = -0.6
     planner = ModelPredictiveControl(
+        horizon=5, population=64, elites=8, iterations=10, init_std=0.5, gamma=1.0, search_space=search_space
+    )
+    model_env = ModelEnv(
         model.dynamics,
-        horizon=5,
-        population=64,
-        elites=8,
-        iterations=10,
-        init_std=0.5,
-        gamma=1.0,
+        mode,
         reward_fn=lambda obs, action, next_obs: -((action / 2.0 - target) ** 2).sum(dim=-1),  # env actions in [-2, 2]
         unscale_action=model._unscale_action,
-        search_space=search_space,
     )
     th.manual_seed(0)
     obs = th.as_tensor(model.replay_buffer.observations[:8, 0])
-    own_error = (planner.policy_sequence(model.actor, obs, mode) - target).abs().mean()
-    plan = planner.plan(model.actor, obs, mode)
+    own_error = (planner.policy_sequence(model.actor, obs, model_env) - target).abs().mean()
+    plan = planner.plan(model.actor, obs, model_env)
     assert plan.actions.shape == (8, 5, 1)
     assert own_error > 0.3
     assert (plan.actions - target).abs().mean() < 0.05
@@ -78,13 +75,13 @@ def test_bptt_gradient_matches_finite_differences(tiny_kwargs, mode) -> None:
     # (float32 throughout: SB3's actors cast their input to float32.)
     model.dynamics.obs_low.fill_(-np.inf)  # no clipping kink near the rollout's states
     model.dynamics.obs_high.fill_(np.inf)
-    stepper = ModelStepper(model.dynamics, mode=mode)
+    model_env = ModelEnv(model.dynamics, mode=mode)
     start = th.as_tensor(model.replay_buffer.observations[:16, 0])
     param = learner.actor.mu.bias
 
     def objective() -> th.Tensor:
         th.manual_seed(1)  # the same action noise and member draws on every evaluation
-        return learner.objective(stepper, start)[0]
+        return learner.objective(model_env, start)[0]
 
     model.dynamics.requires_grad_(False)
     (grad,) = th.autograd.grad(objective(), param)
@@ -105,13 +102,13 @@ def test_bptt_return_is_soft_with_the_entropy_coefficient(tiny_kwargs) -> None:
     model.learn(100)
     learner = model.local_learner
     assert learner.log_ent_coef is None and "local_learner.ent_coef_optimizer" not in model.get_parameters()
-    stepper = ModelStepper(model.dynamics, mode="mean")
+    model_env = ModelEnv(model.dynamics, mode="mean")
     start = th.as_tensor(model.replay_buffer.observations[:16, 0])
 
     def objective() -> tuple[th.Tensor, ...]:
         th.manual_seed(1)  # the same actions in both evaluations
         with th.no_grad():
-            return learner.objective(stepper, start)
+            return learner.objective(model_env, start)
 
     soft, _, _, _, log_probs = objective()
     learner.ent_coef_tensor = th.tensor(0.0)

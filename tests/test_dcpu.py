@@ -450,20 +450,22 @@ def test_hallucinated_controls_never_reach_the_env(tiny_kwargs, tmp_path):
 
 def test_optimistic_step_moves_inside_the_confidence_set():
     from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+    from sb3_dcpu.dynamics.model_env import ModelEnv
+    from sb3_dcpu.dynamics.trainer import ModelTrainer
 
     th.manual_seed(0)
     model = DynamicsEnsemble(2, 1, ensemble_size=3, hidden_sizes=(16,))
     obs, actions = th.randn(300, 2), th.rand(300, 1) * 2 - 1
-    model.fit(obs, actions, obs + th.randn(300, 2) * 0.1, th.randn(300), max_epochs=3)
+    ModelTrainer(model, max_epochs=3).fit(obs, actions, obs + th.randn(300, 2) * 0.1, th.randn(300))
+    model_env = ModelEnv(model, mode="optimistic", hallucination_dim=2, beta=2.0)
     with th.no_grad():
         center, std = model.predictive(model.normalize_inputs(obs[:8], actions[:8]))
-        low = model.step(obs[:8], actions[:8], mode="optimistic", hallucination=-th.ones(8, 2), beta=2.0)
-        high = model.step(obs[:8], actions[:8], mode="optimistic", hallucination=th.ones(8, 2), beta=2.0)
+        low = model_env.step(obs[:8], th.cat([actions[:8], -th.ones(8, 2)], dim=1))
+        high = model_env.step(obs[:8], th.cat([actions[:8], th.ones(8, 2)], dim=1))
     delta = ((high.next_obs - low.next_obs) / model.target_std[:2]).clamp_min(0)
     unclipped = (high.next_obs < model.obs_high) & (low.next_obs > model.obs_low)
     th.testing.assert_close(delta[unclipped], (4.0 * std[:, :2])[unclipped], rtol=1e-4, atol=1e-5)
-    with pytest.raises(ValueError, match="hallucination of shape"):
-        model.step(obs[:8], actions[:8], mode="optimistic")
+    th.testing.assert_close(high.rewards, low.rewards)  # the reward is the mean prediction's
 
 
 def test_local_only_ablation_executes_q(tiny_kwargs):

@@ -182,14 +182,15 @@ def test_a_persistent_divergence_raises_a_clear_error(tiny_kwargs):
 
 def test_model_fit_leaves_out_non_finite_transitions():
     from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+    from sb3_dcpu.dynamics.trainer import ModelTrainer
 
     model = DynamicsEnsemble(2, 1, ensemble_size=2, hidden_sizes=(16,))
     obs, actions, next_obs, rewards = th.randn(200, 2), th.rand(200, 1), th.randn(200, 2), th.randn(200)
     rewards[::10] = float("inf")
     next_obs[5, 1] = float("nan")
-    stats = model.fit(obs, actions, next_obs, rewards, max_epochs=3)
-    assert stats["dropped_nonfinite"] == 21
-    assert not stats["diverged"]
+    stats = ModelTrainer(model, max_epochs=3).fit(obs, actions, next_obs, rewards)
+    assert stats.dropped_nonfinite == 21
+    assert not stats.diverged
     assert all(bool(th.isfinite(t).all()) for t in [*model.parameters(), *model.buffers()])
 
 
@@ -369,12 +370,14 @@ def test_parameters_are_float_state_and_the_integer_state_round_trips(tiny_kwarg
     assert loaded.dynamics.elite_indices.dtype == th.int64 and bool(loaded.dynamics.fitted)
 
 
-def test_a_zip_with_the_integer_state_in_the_ensemble_state_dict_loads(tiny_kwargs, tmp_path):
-    """Zips of sb3-dcpu 0.1.0 kept elite_indices and fitted in dynamics.pth."""
+def test_a_zip_of_version_0_1_0_loads(tiny_kwargs, tmp_path):
+    """Zips of sb3-dcpu 0.1.0 kept elite_indices and fitted in dynamics.pth, and the model's
+    optimizer as dynamics.optimizer.pth (it was the ensemble's)."""
     model = DCPU("MlpPolicy", ENV_ID, seed=0, **{**tiny_kwargs, "ensemble_size": 5, "num_elites": 2})
     model.learn(100)
     model.save(tmp_path / "new")
     with zipfile.ZipFile(tmp_path / "new.zip") as new, zipfile.ZipFile(tmp_path / "old.zip", "w") as old:
+        assert "dynamics.optimizer.pth" not in new.namelist()
         for item in new.infolist():
             content = new.read(item.filename)
             if item.filename in ("dynamics.pth", "pytorch_variables.pth"):
@@ -386,9 +389,18 @@ def test_a_zip_with_the_integer_state_in_the_ensemble_state_dict_loads(tiny_kwar
                 buffer = io.BytesIO()
                 th.save(state, buffer)
                 content = buffer.getvalue()
+            if item.filename == "model_trainer.optimizer.pth":
+                item.filename = "dynamics.optimizer.pth"
             old.writestr(item, content)
-    loaded = DCPU.load(tmp_path / "old.zip")
-    assert th.equal(loaded.dynamics.elite_indices, model.dynamics.elite_indices) and bool(loaded.dynamics.fitted)
+    saved = model.model_trainer.optimizer.state_dict()["state"]
+    fresh = DCPU("MlpPolicy", ENV_ID, seed=1, **{**tiny_kwargs, "ensemble_size": 5, "num_elites": 2})
+    fresh.set_parameters(str(tmp_path / "old.zip"))  # a path: read and converted alike
+    for loaded in (DCPU.load(tmp_path / "old.zip"), fresh):
+        assert th.equal(loaded.dynamics.elite_indices, model.dynamics.elite_indices) and bool(loaded.dynamics.fitted)
+        state = loaded.model_trainer.optimizer.state_dict()["state"]
+        assert saved and state.keys() == saved.keys()
+        for key in saved:
+            th.testing.assert_close(state[key]["exp_avg"], saved[key]["exp_avg"])
 
 
 def test_load_replay_buffer_after_it_was_dropped(tiny_kwargs, tmp_path):

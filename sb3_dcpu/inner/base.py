@@ -12,8 +12,9 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.dynamics.model_env import ModelEnv
 from sb3_dcpu.guards import evaluating
-from sb3_dcpu.rollouts import ModelBuffer, ModelStepper, Rollouts, branched_rollouts
+from sb3_dcpu.rollouts import ModelBuffer, Rollouts, branched_rollouts
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -21,8 +22,8 @@ from sb3_dcpu.trust_regions import TrustRegion
 class Procedure:
     """What DCPU gives a learner for one procedure of one iteration."""
 
-    stepper: ModelStepper
-    """The model transition of the procedure's mode (mean model, ensemble, a member, optimistic)."""
+    model_env: ModelEnv
+    """The model in the procedure's mode (mean model, ensemble, a member, optimistic)."""
     sample_real: Callable[[int], ReplayBufferSamples]
     """``n`` real transitions, in float32."""
     rollout_batch_size: int
@@ -88,7 +89,7 @@ class InnerOptimizer:
         start_obs = self._start_states(procedure, length)
         with procedure.timed(f"{self.name}_rollouts"):
             rollouts = branched_rollouts(
-                procedure.stepper, lambda obs: self.actor(obs, deterministic=False), start_obs, length, buffer
+                procedure.model_env, lambda obs: self.actor(obs, deterministic=False), start_obs, length, buffer
             )
         self.trust_region.observe_uncertainty(rollouts.disagreement)
         return rollouts

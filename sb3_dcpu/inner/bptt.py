@@ -9,10 +9,10 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_dcpu.distributions import diag_gaussian_kl
+from sb3_dcpu.dynamics.model_env import ModelEnv
 from sb3_dcpu.guards import Snapshot, all_finite, frozen
 from sb3_dcpu.inner.base import EntropyRegularized, Improvement, Procedure
 from sb3_dcpu.policies import ValueNetwork
-from sb3_dcpu.rollouts import ModelStepper
 from sb3_dcpu.trust_regions import TrustRegion
 
 
@@ -76,7 +76,7 @@ class ConstrainedBPTT(EntropyRegularized):
         rollouts = self._rollouts(procedure, self.horizon)
         with procedure.timed(f"{self.name}_updates"):
             diverged = self.update(
-                procedure.stepper,
+                procedure.model_env,
                 lambda: procedure.sample_real(procedure.batch_size).observations,
                 procedure.gradient_steps,
                 procedure.logger,
@@ -84,10 +84,13 @@ class ConstrainedBPTT(EntropyRegularized):
         return Improvement(diverged, rollouts.states, rollouts.disagreement)
 
     def objective(
-        self, stepper: ModelStepper, start_obs: th.Tensor
+        self, model_env: ModelEnv, start_obs: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """
         The differentiable H-step soft return from every start state.
+
+        :param model_env: The model rolled out through.
+        :param start_obs: ``[n, obs_dim]`` real start states.
 
         :return: ``J`` (mean over start states), the mean KL to the reference along the
             rollout, for the value fit the visited states ``[H, n, obs_dim]`` with their
@@ -96,7 +99,7 @@ class ConstrainedBPTT(EntropyRegularized):
         """
         ent_coef = self.ent_coef
         obs = start_obs
-        members = stepper.draw_members(obs.shape[0])  # one model per trajectory (Algorithm 2)
+        members = model_env.draw_members(obs.shape[0])  # one model per trajectory (Algorithm 2)
         alive = th.ones(obs.shape[0], device=obs.device)
         states, rewards, log_probs, kls = [], [], [], []
         for _ in range(self.horizon):
@@ -105,7 +108,7 @@ class ConstrainedBPTT(EntropyRegularized):
                 ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
             kls.append(diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std))
             actions, log_prob = self.actor.action_dist.log_prob_from_params(mean, log_std)  # reparameterized
-            transition = stepper(obs, actions, members)
+            transition = model_env.step(obs, actions, members)
             states.append(obs.detach())
             rewards.append((transition.rewards - ent_coef * log_prob) * alive)
             log_probs.append(log_prob.detach())
@@ -124,11 +127,14 @@ class ConstrainedBPTT(EntropyRegularized):
                 targets[t] = running
         return ret.mean(), th.stack(kls).mean(), th.stack(states), targets, th.stack(log_probs)
 
-    def update(
-        self, stepper: ModelStepper, sample_start: Callable[[], th.Tensor], gradient_steps: int, logger: Logger
-    ) -> bool:
+    def update(self, model_env: ModelEnv, sample_start: Callable[[], th.Tensor], gradient_steps: int, logger: Logger) -> bool:
         """
         Take ``gradient_steps`` actor and value steps, each on fresh rollouts from ``sample_start()``.
+
+        :param model_env: The model rolled out through.
+        :param sample_start: Draws a batch of real start states.
+        :param gradient_steps: Actor and value steps.
+        :param logger: Where the update's statistics go.
 
         :return: Whether the update diverged (then the networks, optimizers and dual are back
             at their state from before this call).
@@ -136,13 +142,13 @@ class ConstrainedBPTT(EntropyRegularized):
         snapshot = Snapshot(
             [self.actor, self.value_net, *self.optimizers, *self.entropy_state(), *self.trust_region.state_objects()]
         )
-        model = stepper.dynamics
+        model = model_env.dynamics
         model.requires_grad_(False)  # gradients flow through the model, not into it
         returns, actor_losses, value_losses, grad_norms, ent_coefs = [], [], [], [], []
         try:
             for _ in range(gradient_steps):
                 with frozen(self.value_net):
-                    ret, kl, states, targets, log_probs = self.objective(stepper, sample_start())
+                    ret, kl, states, targets, log_probs = self.objective(model_env, sample_start())
                 loss = -ret + self.trust_region.penalty(kl)
                 if not all_finite(loss):
                     snapshot.restore()

@@ -44,11 +44,8 @@ class ConstrainedDistillation(InnerOptimizer):
     def improve(self, procedure: Procedure) -> Improvement:
         """Its own states from a rollout of the actor, plans from real states in its model, then distillation."""
         rollouts = self._rollouts(procedure, self.planner.horizon)
-        stepper = procedure.stepper
         with procedure.timed(f"{self.name}_planning"):
-            plan = self.planner.plan(
-                self.actor, procedure.sample_real(self.plan_states).observations, stepper.mode, stepper.member
-            )
+            plan = self.planner.plan(self.actor, procedure.sample_real(self.plan_states).observations, procedure.model_env)
         with procedure.timed(f"{self.name}_updates"):
             diverged = self.update(plan, procedure.gradient_steps, procedure.batch_size, procedure.logger)
         return Improvement(diverged, rollouts.states, rollouts.disagreement)

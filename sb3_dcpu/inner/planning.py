@@ -14,9 +14,7 @@ from typing import NamedTuple
 import torch as th
 from stable_baselines3.sac.policies import Actor
 
-from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
-from sb3_dcpu.dynamics.termination import TerminationFn
-from sb3_dcpu.rollouts import RewardFn
+from sb3_dcpu.dynamics.model_env import ModelEnv
 
 PLANNING_MODES = ("mean", "ensemble", "member")
 SEARCH_SPACES = ("actions", "parameters")
@@ -70,7 +68,8 @@ class Plan(NamedTuple):
     actions: th.Tensor
     """``[B, horizon, action_dim]`` in the policy's [-1, 1] scale."""
     states: th.Tensor
-    """``[particles, B, horizon, obs_dim]``: one trajectory per elite member (``"ensemble"``), else one."""
+    """``[particles, B, horizon, obs_dim]``: one trajectory per elite member (``"ensemble"``), else one
+    (:meth:`~sb3_dcpu.dynamics.model_env.ModelEnv.start_particles`)."""
     valid: th.Tensor
     """``[particles, B, horizon]``: False once a particle's trajectory has terminated."""
 
@@ -78,7 +77,9 @@ class Plan(NamedTuple):
 class ModelPredictiveControl:
     """
     CEM over ``horizon``-step action sequences, valued by the discounted sum of rewards the
-    model predicts (no terminal value, as in PETS and POPLIN).
+    model predicts (no terminal value, as in PETS and POPLIN), in the model env it is given:
+    the mean model (``"mean"``), the expectation over the elite members, each propagating its
+    own particle (``"ensemble"``), or one member (``"member"``).
 
     With ``search_space="parameters"`` (POPLIN-P) CEM searches additive perturbations of the
     policy's action head (the last linear layer, ``actor.mu``), one per plan and shared over
@@ -86,7 +87,6 @@ class ModelPredictiveControl:
     ``action_dim * (latent_dim + 1)`` numbers whatever the network's depth (all weights of a
     256-unit actor on Pendulum are ~67,000 per candidate), and the head's output is linear in them.
 
-    :param dynamics: The fitted ensemble.
     :param horizon: Planning horizon.
     :param population: Candidate sequences per CEM round.
     :param elites: Sequences the sampling Gaussian is refitted to.
@@ -95,97 +95,57 @@ class ModelPredictiveControl:
         (``"actions"``), or of the head's bias perturbation (``"parameters"``; its weights'
         perturbation is ``init_std / sqrt(latent_dim)``, so that the perturbation of the
         pre-tanh action has a similar size whatever the width).
-    :param gamma: Discount of the predicted rewards.
-    :param reward_fn: Known reward ``(obs, env_action, next_obs) -> [n]``; else the learned one.
-    :param termination_fn: Known termination; rewards after a termination do not count.
-    :param unscale_action: Maps [-1, 1] actions to env actions for the two functions.
+    :param gamma: Discount of the predicted rewards (those after a termination do not count).
     :param search_space: ``"actions"`` (POPLIN-A) or ``"parameters"`` (POPLIN-P).
     """
 
     def __init__(
         self,
-        dynamics: DynamicsEnsemble,
         horizon: int,
         population: int,
         elites: int,
         iterations: int,
         init_std: float,
         gamma: float,
-        reward_fn: RewardFn | None = None,
-        termination_fn: TerminationFn | None = None,
-        unscale_action: Callable[[th.Tensor], th.Tensor] | None = None,
         search_space: str = "actions",
     ) -> None:
         if search_space not in SEARCH_SPACES:
             raise ValueError(f"search_space={search_space!r} is not a search space: use one of {SEARCH_SPACES}.")
         self.search_space = search_space
-        self.dynamics = dynamics
         self.horizon = horizon
         self.population = population
         self.elites = elites
         self.iterations = iterations
         self.init_std = init_std
         self.gamma = gamma
-        self.reward_fn = reward_fn
-        self.termination_fn = termination_fn
-        self.unscale_action = unscale_action
 
-    def _particles(self, obs: th.Tensor, mode: str) -> th.Tensor:
-        """``[P, n, obs_dim]`` start particles: one per elite member (``"ensemble"``), else one."""
-        if mode == "ensemble":
-            return obs.unsqueeze(0).expand(len(self.dynamics.elite_indices), -1, -1)
-        return obs.unsqueeze(0)
-
-    def _step(
-        self, particles: th.Tensor, actions: th.Tensor, mode: str, member: int | None
-    ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    @staticmethod
+    def _step(model_env: ModelEnv, particles: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """
         One step of every particle.
 
-        :return: next particles ``[P, n, obs_dim]`` (non-finite predictions zeroed), rewards
-            ``[P, n]`` and ``[P, n]`` ends (a termination or a non-finite prediction).
+        :return: next particles ``[P, n, obs_dim]``, rewards ``[P, n]`` (0 where the prediction
+            is not finite) and ``[P, n]`` ends (a termination or a non-finite prediction).
         """
-        P, n, _ = particles.shape
-        if mode == "ensemble":
-            # Every member advances its own particle; the elites' rows are kept.
-            elites = self.dynamics.elite_indices
-            full = particles.new_zeros(self.dynamics.ensemble_size, n, particles.shape[-1])
-            full[elites] = particles
-            next_full, reward_full = self.dynamics.step_members(full, actions)
-            next_obs = next_full[elites]
-            rewards = None if reward_full is None else reward_full[elites]
-        else:
-            step = self.dynamics.step(particles[0], actions, mode=mode, member=member)
-            next_obs = step.next_obs.unsqueeze(0)
-            rewards = None if step.reward is None else step.reward.unsqueeze(0)
-        ended = th.zeros(P, n, dtype=th.bool, device=particles.device)
-        if self.reward_fn is not None or self.termination_fn is not None:
-            flat_obs, flat_next = particles.reshape(P * n, -1), next_obs.reshape(P * n, -1)
-            env_actions = actions if self.unscale_action is None else self.unscale_action(actions)
-            flat_actions = env_actions.unsqueeze(0).expand(P, -1, -1).reshape(P * n, -1)
-            if self.reward_fn is not None:
-                rewards = self.reward_fn(flat_obs, flat_actions, flat_next).reshape(P, n)
-            if self.termination_fn is not None:
-                ended = self.termination_fn(flat_obs, flat_actions, flat_next).reshape(P, n)
-        assert rewards is not None, "The ensemble learns no reward, so a reward_fn is required."
-        finite = th.isfinite(next_obs).all(dim=-1) & th.isfinite(rewards)
-        return th.nan_to_num(next_obs), th.nan_to_num(rewards) * finite, ended | ~finite
+        transition = model_env.step_particles(particles, actions)
+        return transition.next_obs, transition.rewards * transition.finite, transition.dones | ~transition.finite
 
-    def returns(self, obs: th.Tensor, sequences: th.Tensor, mode: str, member: int | None = None) -> th.Tensor:
+    def returns(self, obs: th.Tensor, sequences: th.Tensor, model_env: ModelEnv) -> th.Tensor:
         """
         Predicted discounted returns of action sequences, averaged over the particles.
 
         :param obs: ``[B, obs_dim]`` start states.
         :param sequences: ``[B, N, horizon, action_dim]`` candidates in [-1, 1].
+        :param model_env: The model the sequences are valued in.
         :return: ``[B, N]``
         """
         B, N, H, A = sequences.shape
-        particles = self._particles(obs.repeat_interleave(N, dim=0), mode)
+        particles = model_env.start_particles(obs.repeat_interleave(N, dim=0))
         actions = sequences.reshape(B * N, H, A)
         total = particles.new_zeros(particles.shape[:2])
         alive = th.ones_like(total)
         for t in range(H):
-            particles, rewards, ended = self._step(particles, actions[:, t], mode, member)
+            particles, rewards, ended = self._step(model_env, particles, actions[:, t])
             total = total + (self.gamma**t) * rewards * alive  # the terminating step's reward counts
             alive = alive * (~ended).float()
         return total.mean(dim=0).reshape(B, N)
@@ -208,23 +168,24 @@ class ModelPredictiveControl:
         self,
         actor: Actor,
         obs: th.Tensor,
-        mode: str,
-        member: int | None = None,
+        model_env: ModelEnv,
         perturbation: th.Tensor | None = None,
     ) -> th.Tensor:
         """
         The policy's deterministic actions ``[n, horizon, action_dim]`` along its rollout in the
-        model from ``obs`` ``[n, obs_dim]``: CEM's start (POPLIN-A), or with ``perturbation``
-        (see ``head_actions``) a POPLIN-P candidate's action sequence.
+        model from ``obs`` ``[n, obs_dim]`` (under the mean model where ``model_env`` propagates
+        the ensemble: one particle is enough to decode a sequence): CEM's start (POPLIN-A), or
+        with ``perturbation`` (see ``head_actions``) a POPLIN-P candidate's action sequence.
         """
-        rollout_mode = "mean" if mode == "ensemble" else mode  # one particle is enough to decode a sequence
+        if model_env.mode == "ensemble":
+            model_env = model_env.in_mode("mean")
         state, actions = obs.unsqueeze(0), []
         for _ in range(self.horizon):
             actions.append(self.head_actions(actor, state[0], perturbation))
-            state, _, _ = self._step(state, actions[-1], rollout_mode, member)
+            state, _, _ = self._step(model_env, state, actions[-1])
         return th.stack(actions, dim=1)
 
-    def _parameter_search(self, actor: Actor, obs: th.Tensor, mode: str, member: int | None) -> th.Tensor:
+    def _parameter_search(self, actor: Actor, obs: th.Tensor, model_env: ModelEnv) -> th.Tensor:
         """POPLIN-P: CEM over the head's perturbations; returns the best mean's action sequences."""
         batch, (action_dim, latent_dim) = len(obs), actor.mu.weight.shape
         std = obs.new_full((action_dim, latent_dim + 1), self.init_std / math.sqrt(latent_dim))
@@ -233,8 +194,8 @@ class ModelPredictiveControl:
         def objective(candidates: th.Tensor) -> th.Tensor:  # [B, N, action_dim, latent_dim + 1] -> [B, N]
             n = candidates.shape[1]
             flat = candidates.reshape(batch * n, action_dim, latent_dim + 1)
-            sequences = self.policy_sequence(actor, obs.repeat_interleave(n, dim=0), mode, member, flat)
-            return self.returns(obs, sequences.reshape(batch, n, self.horizon, action_dim), mode, member)
+            sequences = self.policy_sequence(actor, obs.repeat_interleave(n, dim=0), model_env, flat)
+            return self.returns(obs, sequences.reshape(batch, n, self.horizon, action_dim), model_env)
 
         best = cem(
             objective,
@@ -246,38 +207,36 @@ class ModelPredictiveControl:
             low=-math.inf,
             high=math.inf,
         )
-        return self.policy_sequence(actor, obs, mode, member, best)
+        return self.policy_sequence(actor, obs, model_env, best)
 
     @th.inference_mode()
-    def plan(self, actor: Actor, obs: th.Tensor, mode: str, member: int | None = None) -> Plan:
+    def plan(self, actor: Actor, obs: th.Tensor, model_env: ModelEnv) -> Plan:
         """
         Plan from every state of ``obs`` at once.
 
         :param actor: The policy whose actions (or parameters) start the search.
         :param obs: ``[B, obs_dim]`` start states.
-        :param mode: ``"mean"`` (the mean model), ``"ensemble"`` (the expectation over the
-            elite members, each propagating its own particle) or ``"member"``.
-        :param member: The member of ``mode="member"``.
+        :param model_env: The model planned in, in mode ``"mean"``, ``"ensemble"`` or ``"member"``.
         """
-        if mode not in PLANNING_MODES:
-            raise ValueError(f"mode={mode!r} is not a planning mode: use one of {PLANNING_MODES}.")
+        if model_env.mode not in PLANNING_MODES:
+            raise ValueError(f"mode={model_env.mode!r} is not a planning mode: use one of {PLANNING_MODES}.")
         if self.search_space == "parameters":
-            actions = self._parameter_search(actor, obs, mode, member)
+            actions = self._parameter_search(actor, obs, model_env)
         else:
             actions = cem(
-                lambda candidates: self.returns(obs, candidates, mode, member),
-                self.policy_sequence(actor, obs, mode, member),
+                lambda candidates: self.returns(obs, candidates, model_env),
+                self.policy_sequence(actor, obs, model_env),
                 self.init_std,
                 self.iterations,
                 self.population,
                 self.elites,
             )
-        particles = self._particles(obs, mode)
+        particles = model_env.start_particles(obs)
         alive = th.ones(particles.shape[:2], dtype=th.bool, device=obs.device)
         states, valid = [], []
         for t in range(self.horizon):
             states.append(particles)
             valid.append(alive)
-            particles, _, ended = self._step(particles, actions[:, t], mode, member)
+            particles, _, ended = self._step(model_env, particles, actions[:, t])
             alive = alive & ~ended
         return Plan(actions, th.stack(states, dim=2), th.stack(valid, dim=2))

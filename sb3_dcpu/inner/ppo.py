@@ -81,7 +81,7 @@ class ConstrainedPPO(InnerOptimizer):
         """On-policy: imagined trajectories of the actor from real states, then PPO's minibatch updates."""
         start_obs = self._start_states(procedure, procedure.rollout_length)
         with procedure.timed(f"{self.name}_rollouts"):
-            trajectories = imagined_trajectories(procedure.stepper, self.actor, start_obs, procedure.rollout_length)
+            trajectories = imagined_trajectories(procedure.model_env, self.actor, start_obs, procedure.rollout_length)
         self.trust_region.observe_uncertainty(trajectories.disagreement)
         with procedure.timed(f"{self.name}_updates"):
             diverged = self.update(trajectories, procedure.gradient_steps, procedure.batch_size, procedure.logger)
