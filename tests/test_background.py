@@ -2,120 +2,109 @@
 and then exactly as a synchronous fit with the same data and seed would have changed it."""
 
 import copy
-from typing import Any
 
 import pytest
 import torch as th
 
 from sb3_dcpu.dynamics.background import BackgroundFit, copy_fitted_state
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+from sb3_dcpu.dynamics.trainer import ModelTrainer
 
 
-def _ensemble() -> DynamicsEnsemble:
+def _trainer() -> ModelTrainer:
     th.manual_seed(0)
-    return DynamicsEnsemble(3, 1, ensemble_size=3, hidden_sizes=(16, 16))
-
-
-def _sgd_fit(steps: int = 5) -> Any:
-    """A fit drawing its minibatches from the generator it is given, on data fixed here."""
-    inputs, targets = th.randn(64, 4), th.randn(64, 4)
-
-    def fit(ensemble: DynamicsEnsemble, generator: th.Generator) -> dict[str, Any]:
-        for _ in range(steps):
-            idx = th.randint(64, (3, 16), generator=generator)
-            loss = ensemble._loss(inputs[idx], targets[idx])
-            ensemble.optimizer.zero_grad()
-            loss.sum().backward()
-            ensemble.optimizer.step()
-        ensemble.fitted.fill_(True)
-        return {"loss": float(loss.detach().sum())}
-
-    return fit
+    return ModelTrainer(DynamicsEnsemble(2, 1, ensemble_size=3, hidden_sizes=(16, 16)), max_epochs=3)
 
 
 def _weights(ensemble: DynamicsEnsemble) -> list[th.Tensor]:
     return [t.detach().clone() for t in (*ensemble.parameters(), *ensemble.buffers())]
 
 
-def test_live_ensemble_changes_only_at_collect() -> None:
-    live, fit = _ensemble(), _sgd_fit()
-    before = _weights(live)
+def _same(a: list[th.Tensor], b: list[th.Tensor]) -> bool:
+    return all(th.equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_live_ensemble_changes_only_at_collect(transitions):
+    trainer = _trainer()
+    data = transitions(300)
+    before = _weights(trainer.model)
     background = BackgroundFit()
-    background.submit(live, fit)
+    background.submit(trainer, *data)
     assert background.pending
-    for old, new in zip(before, _weights(live), strict=True):
-        assert th.equal(old, new)
-    stats = background.collect(live)
+    assert _same(before, _weights(trainer.model))
+    stats = background.collect(trainer.model)
     background.close()
-    assert stats is not None and "loss" in stats
+    assert stats is not None and stats.steps > 0
     assert not background.pending
-    assert any(not th.equal(old, new) for old, new in zip(before, _weights(live), strict=True))
-    assert bool(live.fitted)
+    assert not _same(before, _weights(trainer.model))
+    assert bool(trainer.model.fitted)
 
 
-def test_collected_fit_equals_a_synchronous_fit_with_the_same_seed() -> None:
-    live, fit = _ensemble(), _sgd_fit()
-    synchronous = copy.deepcopy(live)
+def test_collected_fits_equal_synchronous_fits_with_the_same_seeds(transitions):
+    # Two fits in a row, the second warm-started from the first (weights and Adam moments),
+    # each on data that the caller changes right after submitting it.
+    trainer, data = _trainer(), [transitions(300), transitions(400, seed=1)]
+    synchronous = copy.deepcopy(trainer)
     th.manual_seed(123)
     background = BackgroundFit()
-    background.submit(live, fit)
-    background.collect(live)
+    for batch in data:
+        submitted = [t.clone() for t in batch]
+        background.submit(trainer, *submitted)
+        for t in submitted:
+            t.add_(1.0)  # the worker fits the copy it took, not these
+        background.collect(trainer.model)
     background.close()
-    # The seed the worker got is the caller's first draw after manual_seed(123).
     th.manual_seed(123)
-    seed = int(th.randint(2**62, (1,)))
-    fit(synchronous, th.Generator().manual_seed(seed))
-    for ours, theirs in zip(_weights(live), _weights(synchronous), strict=True):
-        assert th.equal(ours, theirs)
+    for batch in data:
+        seed = int(th.randint(2**62, (1,)))  # the caller's draw that seeded the worker
+        synchronous.fit(*batch, generator=th.Generator().manual_seed(seed))
+    assert _same(_weights(trainer.model), _weights(synchronous.model))
 
 
-def test_second_fit_warm_starts_from_the_first() -> None:
-    # Each fit continues from the private copy's own weights and optimizer moments.
-    live, fit = _ensemble(), _sgd_fit()
-    reference = copy.deepcopy(live)
-    th.manual_seed(7)
+def test_failed_fit_raises_at_collect_and_leaves_the_live_ensemble(transitions):
+    trainer = _trainer()
+    before = _weights(trainer.model)
     background = BackgroundFit()
-    for _ in range(2):
-        background.submit(live, fit)
-        background.collect(live)
+    obs, actions, next_obs, rewards = transitions(300)
+    background.submit(trainer, obs[:0], actions[:0], next_obs[:0], rewards[:0])  # nothing to fit on
+    with pytest.raises(ValueError, match="No finite transitions"):
+        background.collect(trainer.model)
     background.close()
-    th.manual_seed(7)
-    for _ in range(2):
-        fit(reference, th.Generator().manual_seed(int(th.randint(2**62, (1,)))))
-    for ours, theirs in zip(_weights(live), _weights(reference), strict=True):
-        assert th.equal(ours, theirs)
+    assert _same(before, _weights(trainer.model))
 
 
-def test_failed_fit_raises_at_collect_and_leaves_the_live_ensemble() -> None:
-    live = _ensemble()
-    before = _weights(live)
-
-    def broken(ensemble: DynamicsEnsemble, generator: th.Generator) -> dict[str, Any]:
-        with th.no_grad():
-            next(ensemble.parameters()).add_(1.0)
-        raise RuntimeError("fit failed")
-
+def test_submitting_twice_without_collecting_is_an_error(transitions):
+    trainer, data = _trainer(), transitions(100)
     background = BackgroundFit()
-    background.submit(live, broken)
-    with pytest.raises(RuntimeError, match="fit failed"):
-        background.collect(live)
-    background.close()
-    for old, new in zip(before, _weights(live), strict=True):
-        assert th.equal(old, new)
-
-
-def test_submitting_twice_without_collecting_is_an_error() -> None:
-    live, fit = _ensemble(), _sgd_fit()
-    background = BackgroundFit()
-    background.submit(live, fit)
+    background.submit(trainer, *data)
     with pytest.raises(RuntimeError, match="collect"):
-        background.submit(live, fit)
+        background.submit(trainer, *data)
     background.close()
     assert not background.pending
 
 
-def test_copy_fitted_state_copies_non_persistent_buffers() -> None:
-    source, target = _ensemble(), DynamicsEnsemble(3, 1, ensemble_size=3, hidden_sizes=(16, 16))
+def test_reset_starts_the_next_fit_from_the_live_weights(transitions):
+    trainer, data = _trainer(), transitions(300)
+    background = BackgroundFit()
+    background.submit(trainer, *data)
+    background.reset()  # e.g. load() gave the live ensemble other weights
+    assert not background.pending
+    loaded = copy.deepcopy(trainer)
+    with th.no_grad():
+        for param in loaded.model.parameters():
+            param.mul_(0.5)
+    copy_fitted_state(loaded.model, trainer.model)
+    th.manual_seed(5)
+    background.submit(trainer, *data)
+    background.collect(trainer.model)
+    background.close()
+    th.manual_seed(5)
+    loaded.fit(*data, generator=th.Generator().manual_seed(int(th.randint(2**62, (1,)))))
+    assert _same(_weights(trainer.model), _weights(loaded.model))
+
+
+def test_copy_fitted_state_copies_non_persistent_buffers():
+    source, target = _trainer().model, DynamicsEnsemble(2, 1, ensemble_size=3, hidden_sizes=(16, 16))
     source.fitted.fill_(True)
     source.elite_indices.copy_(th.tensor([2, 0, 1]))
     copy_fitted_state(source, target)

@@ -1,20 +1,16 @@
 """Model fits in a worker thread, off the critical path of the policy procedures."""
 
 import copy
-from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any
 
 import torch as th
 
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
-
-FitFn = Callable[[DynamicsEnsemble, th.Generator], dict[str, Any]]
-"""Fits the ensemble it is given on data bound in advance, drawing its randomness from the generator."""
+from sb3_dcpu.dynamics.trainer import FitStats, ModelTrainer
 
 
 def copy_fitted_state(source: DynamicsEnsemble, target: DynamicsEnsemble) -> None:
-    """Copy every parameter and buffer (elites and the fitted flag included) of ``source`` into ``target``."""
+    """Copy every parameter and buffer (the elites and the fitted flag included) of ``source`` into ``target``."""
     with th.no_grad():
         for tensor, into in zip(source.parameters(), target.parameters(), strict=True):
             into.copy_(tensor)
@@ -25,44 +21,55 @@ def copy_fitted_state(source: DynamicsEnsemble, target: DynamicsEnsemble) -> Non
 class BackgroundFit:
     """
     Fits a private copy of the dynamics ensemble in a worker thread while the policy
-    procedures roll out the live one; the fitted weights replace the live ones at the next
-    refit, so the model in use is one refit behind the synchronous schedule.
+    procedures roll out the live one; the fitted weights replace the live ones when the fit is
+    collected, at the next refit, so the model in use is one refit behind the synchronous
+    schedule.
 
-    The result does not depend on timing: the worker fits its own copy (warm-started from its
-    previous fit, with its own optimizer state) on data copied at submission, with a generator
-    seeded from the caller's torch RNG, and the live ensemble changes only in :meth:`collect`,
-    which waits for the fit if it is still running. Torch runs each op on the thread that calls
-    it when it has one intra-op thread, so the fit takes a second core where there is one.
+    The result does not depend on timing: the worker fits its own copy of the trainer
+    (ensemble and optimizer, warm-started from its previous fit) on data copied at submission,
+    with a generator seeded from the caller's torch RNG, and the live ensemble changes only in
+    :meth:`collect`, which waits for the fit if it is still running. With one intra-op thread
+    torch runs each op on the thread that calls it, so the fit takes a second core where there
+    is one.
     """
 
     def __init__(self) -> None:
         self._executor: ThreadPoolExecutor | None = None
-        self._shadow: DynamicsEnsemble | None = None
-        self._pending: Future[dict[str, Any]] | None = None
+        self._shadow: ModelTrainer | None = None
+        self._pending: Future[FitStats] | None = None
 
     @property
     def pending(self) -> bool:
         """Whether a fit was submitted and not collected yet."""
         return self._pending is not None
 
-    def submit(self, live: DynamicsEnsemble, fit: FitFn) -> None:
+    def submit(
+        self,
+        trainer: ModelTrainer,
+        obs: th.Tensor,
+        actions: th.Tensor,
+        next_obs: th.Tensor,
+        rewards: th.Tensor,
+        holdout: th.Tensor | None = None,
+    ) -> None:
         """
-        Start ``fit`` on the private copy (made from ``live`` at the first submission).
-
-        :param live: The ensemble the policy procedures use.
-        :param fit: The fit, its data already copied (the replay buffer keeps changing meanwhile).
+        Start a fit of the private copy of ``trainer`` (made at the first submission) on a copy
+        of the given transitions (the arguments of :meth:`ModelTrainer.fit`), which the caller
+        may change meanwhile.
         """
         if self._pending is not None:
             raise RuntimeError("collect() the running model fit before submitting another.")
         if self._shadow is None:
-            self._shadow = copy.deepcopy(live)
+            self._shadow = copy.deepcopy(trainer)
         if self._executor is None:
             self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dcpu-model-fit")
+        data = [t.clone() for t in (obs, actions, next_obs, rewards)]
+        holdout = None if holdout is None else holdout.clone()
         seed = int(th.randint(2**62, (1,)))  # drawn here, on the caller's stream, at a fixed point
-        generator = th.Generator(device=live.input_mean.device).manual_seed(seed)
-        self._pending = self._executor.submit(fit, self._shadow, generator)
+        generator = th.Generator(device=obs.device).manual_seed(seed)
+        self._pending = self._executor.submit(self._shadow.fit, *data, holdout=holdout, generator=generator)
 
-    def collect(self, live: DynamicsEnsemble) -> dict[str, Any] | None:
+    def collect(self, live: DynamicsEnsemble) -> FitStats | None:
         """
         Wait for the submitted fit, copy its weights into ``live`` and return its statistics
         (``None`` if nothing was submitted). A fit that raised raises here, ``live`` unchanged.
@@ -72,18 +79,18 @@ class BackgroundFit:
         future, self._pending = self._pending, None
         stats = future.result()
         assert self._shadow is not None
-        copy_fitted_state(self._shadow, live)
+        copy_fitted_state(self._shadow.model, live)
         return stats
 
     def reset(self) -> None:
-        """Drop the running fit and the private copy: the live ensemble was replaced (loaded weights)."""
+        """Drop the running fit and the private copy: the live ensemble got other weights (loaded ones)."""
         self.close()
         self._shadow = None
 
     def close(self) -> None:
         """Wait for a running fit (its result is dropped) and stop the worker thread."""
         if self._pending is not None:
-            self._pending.exception()  # waits; an error of a dropped fit is not the caller's
+            self._pending.exception()  # waits; the error of a dropped fit is nobody's to handle
             self._pending = None
         if self._executor is not None:
             self._executor.shutdown(wait=True)

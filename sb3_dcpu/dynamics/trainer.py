@@ -122,6 +122,7 @@ class ModelTrainer:
         next_obs: th.Tensor,
         rewards: th.Tensor,
         holdout: th.Tensor | None = None,
+        generator: th.Generator | None = None,
     ) -> FitStats:
         """
         Train every member on real transitions.
@@ -133,6 +134,8 @@ class ModelTrainer:
         :param holdout: ``[N]`` bool, True for the held-out transitions (at most ``max_holdout``
             of them are used), fixed per transition by the caller (:meth:`indexed_holdout`);
             ``None``: a random ``holdout_ratio`` of the data, drawn afresh.
+        :param generator: Where the fit's random draws come from (``None``: torch's global RNG);
+            a fit in another thread needs its own, so that its draws do not depend on timing.
         """
         start = time.perf_counter()
         model = self.model
@@ -144,7 +147,7 @@ class ModelTrainer:
             holdout = None if holdout is None else holdout[finite]
         if obs.shape[0] == 0:
             raise ValueError("No finite transitions to fit the dynamics model on.")
-        train_idx, holdout_idx = self._split(obs.shape[0], holdout, obs.device)
+        train_idx, holdout_idx = self._split(obs.shape[0], holdout, obs.device, generator)
         targets = model.targets(obs, next_obs, rewards)
         model.fit_normalizers(th.cat([obs, actions], dim=-1)[train_idx], targets[train_idx], th.cat([obs, next_obs]))
         inputs = model.normalize_inputs(obs, actions)
@@ -156,9 +159,9 @@ class ModelTrainer:
         holdout_targets = targets[eval_idx].unsqueeze(0).expand(E, -1, -1)
         n_train = len(train_idx)
         if self.bootstrap:
-            member_idx = train_idx[th.randint(n_train, (E, n_train), device=obs.device)]
+            member_idx = train_idx[th.randint(n_train, (E, n_train), device=obs.device, generator=generator)]
         else:
-            member_idx = train_idx[th.argsort(th.rand(E, n_train, device=obs.device), dim=1)]
+            member_idx = train_idx[th.argsort(th.rand(E, n_train, device=obs.device, generator=generator), dim=1)]
 
         best_loss = model.mean_squared_error(holdout_inputs, holdout_targets)
         best_state = {name: param.detach().clone() for name, param in model.named_parameters()}
@@ -168,7 +171,7 @@ class ModelTrainer:
             if self.max_steps is not None and steps >= self.max_steps:
                 epoch -= 1
                 break
-            order = member_idx.gather(1, th.argsort(th.rand(E, n_train, device=obs.device), dim=1))
+            order = member_idx.gather(1, th.argsort(th.rand(E, n_train, device=obs.device, generator=generator), dim=1))
             epoch_losses = []
             end = n_train if self.max_steps is None else min(n_train, (self.max_steps - steps) * self.batch_size)
             for lo in range(0, end, self.batch_size):
@@ -220,10 +223,12 @@ class ModelTrainer:
             calibration_error_after=calibration[1],
         )
 
-    def _split(self, n: int, holdout: th.Tensor | None, device: th.device) -> tuple[th.Tensor, th.Tensor]:
+    def _split(
+        self, n: int, holdout: th.Tensor | None, device: th.device, generator: th.Generator | None
+    ) -> tuple[th.Tensor, th.Tensor]:
         """The training and holdout indices of ``n`` transitions (no holdout below 10 of them)."""
         if holdout is None:
-            perm = th.randperm(n, device=device)
+            perm = th.randperm(n, device=device, generator=generator)
             n_holdout = min(int(n * self.holdout_ratio), self.max_holdout) if n >= 10 else 0
             return perm[n_holdout:], perm[:n_holdout]
         held = holdout.to(device=device, dtype=th.bool) if n >= 10 else th.zeros_like(holdout, dtype=th.bool)
