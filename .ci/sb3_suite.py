@@ -42,10 +42,7 @@ TEST_MODULES = (
 )
 # Small models: SB3's tests give step budgets sized for SAC, not for DCPU's default 5x200 ensemble.
 SMALL = dict(
-    ensemble_size=3,
-    model_hidden_sizes=(32, 32),
-    model_batch_size=32,
-    model_max_epochs=3,
+    model_kwargs=dict(ensemble_size=3, hidden_sizes=(32, 32), batch_size=32, max_epochs=3),
     rollout_batch_size=32,
     gradient_steps=5,
 )

@@ -2,7 +2,8 @@
 
 A spec is a name with optional overrides: ``dcpu``, ``sac``, ``greedy:gradient_steps=50``,
 ``dcpu:eta2=None,steps=3000``, ``dcpu:policy_kwargs={'net_arch':[64,64]}`` (values are
-Python literals; commas inside brackets belong to the value). ``steps`` is the run's budget
+Python literals; commas inside brackets belong to the value; ``model_kwargs={'max_epochs':50}``
+and ``inner_kwargs`` change the entries they name, the others stay). ``steps`` is the run's budget
 of real env steps (else the command's ``--steps``); ``eval_planner=True`` evaluates an
 ``inner_optimizer="mpc"`` model with its planner (``predict(..., use_planner=True)``)
 instead of its distilled policy; every other key goes to the algorithm's constructor.
@@ -146,7 +147,17 @@ def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[Base
         # The entry's trust regions are DCPU's; a variant gets the defaults ("auto": 0.1
         # where its update is constrained, none where it is not).
         kwargs = {key: value for key, value in kwargs.items() if key not in ("eta1", "eta2")}
-    return DCPU, {**kwargs, **variant, **spec.overrides}, source
+    return DCPU, _merged(kwargs, variant, spec.overrides), source
+
+
+def _merged(*layers: dict[str, Any]) -> dict[str, Any]:
+    """Keyword arguments, each layer over the ones before it; ``model_kwargs`` and ``inner_kwargs`` entry by entry."""
+    merged: dict[str, Any] = {}
+    for layer in layers:
+        for key, value in layer.items():
+            entries = key in ("model_kwargs", "inner_kwargs") and isinstance(merged.get(key), dict)
+            merged[key] = {**merged[key], **value} if entries else value
+    return merged
 
 
 def dcpu_model(spec: str, env_id: str, budget: int, seed: int) -> tuple[DCPU, str]:

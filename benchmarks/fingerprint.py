@@ -20,18 +20,18 @@ from sb3_dcpu import DCPU
 
 SMALL: dict[str, Any] = dict(
     policy_kwargs=dict(net_arch=[32, 32]),
-    model_hidden_sizes=[32, 32],
+    model_kwargs=dict(hidden_sizes=[32, 32], ensemble_size=3, max_epochs=5),
     learning_starts=100,
     gradient_steps=10,
     rollout_batch_size=64,
-    ensemble_size=3,
-    model_max_epochs=5,
-    mpc_population=16,
-    mpc_elites=4,
-    mpc_horizon=5,
-    mpc_plan_states=8,
-    bptt_horizon=3,
 )
+# Each back end's small settings (sac and ppo at their defaults).
+SMALL_INNER: dict[str, dict[str, Any]] = {
+    "sac": {},
+    "ppo": {},
+    "bptt": dict(horizon=3),
+    "mpc": dict(population=16, elites=4, horizon=5, plan_states=8),
+}
 CASES: list[dict[str, Any]] = [
     {},
     {"inner_optimizer": "ppo", "rollout_length": 3},
@@ -51,7 +51,8 @@ def fingerprint(steps: int = 300, seed: int = 3) -> dict[str, list[float]]:
     obs = np.random.default_rng(0).uniform(-1, 1, (4, 3)).astype(np.float32)
     prints = {}
     for case in CASES:
-        model = DCPU("MlpPolicy", "Pendulum-v1", seed=seed, **{**SMALL, **case})
+        inner_kwargs = SMALL_INNER[case.get("inner_optimizer", "sac")]
+        model = DCPU("MlpPolicy", "Pendulum-v1", seed=seed, inner_kwargs=inner_kwargs, **{**SMALL, **case})
         model.learn(steps)
         prints[json.dumps(case, sort_keys=True)] = model.predict(obs, deterministic=True)[0].ravel().tolist()
     return prints

@@ -55,7 +55,7 @@ def main() -> None:
         buffer_size=args.buffer_size,
         learning_starts=1000,
         gradient_steps=args.gradient_steps,
-        model_max_epochs=5,
+        model_kwargs=dict(max_epochs=5),
     )
     recorder = RecordRSS(args.every)
     model.learn(args.steps, callback=recorder)

@@ -25,8 +25,8 @@ from sb3_dcpu import DCPU
 from sb3_dcpu.inner.planning import ModelPredictiveControl
 
 POPLIN_P = (
-    "dcpu:inner_optimizer='mpc',mpc_search_space='parameters',mpc_population=32,mpc_elites=4,"
-    "mpc_iterations=2,mpc_horizon=10,mpc_plan_states=16,policy_kwargs={'net_arch':[256,256]}"
+    "dcpu:inner_optimizer='mpc',inner_kwargs={'search_space':'parameters','population':32,'elites':4,"
+    "'iterations':2,'horizon':10,'plan_states':16},policy_kwargs={'net_arch':[256,256]}"
 )
 EVAL_SEED = 1000
 

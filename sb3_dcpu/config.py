@@ -1,9 +1,11 @@
 """
 Validation of DCPU's hyperparameters: one table of rules, checked by the constructor before
 any work and by :meth:`~sb3_dcpu.DCPU.load` on the values stored in a zip before any
-network is built.
+network is built; the entries of ``model_kwargs`` and ``inner_kwargs`` by tables of their own
+(:data:`MODEL_RULES`, :data:`INNER_RULES`), against their defaults (:data:`MODEL_DEFAULTS`,
+and each back end's next to its learner in :mod:`sb3_dcpu.inner`).
 
-Adding a hyperparameter is one line of :data:`RULES`.
+Adding a hyperparameter is one line of :data:`RULES` (or of an entry table and its defaults).
 """
 
 import math
@@ -21,7 +23,10 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES
+from sb3_dcpu.inner.bptt import BPTT_DEFAULTS
+from sb3_dcpu.inner.mpc import MPC_DEFAULTS
 from sb3_dcpu.inner.planning import SEARCH_SPACES
+from sb3_dcpu.inner.ppo import PPO_DEFAULTS
 from sb3_dcpu.policies import DCPUPolicy
 from sb3_dcpu.trust_regions import TrustRegion
 
@@ -75,6 +80,7 @@ def finite_in(low: float, high: float, low_open: bool = False, high_open: bool =
 POSITIVE = Rule(lambda v: _is_finite(v) and v > 0, "> 0 (a finite number)")
 NON_NEGATIVE = Rule(lambda v: _is_finite(v) and v >= 0, ">= 0 (a finite number)")
 BOOL = Rule(lambda v: isinstance(v, bool | np.bool_), "True or False (a bool)")
+DICT = Rule(lambda v: isinstance(v, dict), "a dict")
 CALLABLE = Rule(callable, "a callable")
 
 
@@ -182,7 +188,7 @@ RULES: dict[str, Rule] = {
     "replay_buffer_class": optional(
         Rule(lambda v: isinstance(v, type) and issubclass(v, ReplayBuffer), "a ReplayBuffer subclass")
     ),
-    "replay_buffer_kwargs": optional(Rule(lambda v: isinstance(v, dict), "a dict")),
+    "replay_buffer_kwargs": optional(DICT),
     "optimize_memory_usage": sac_default(False, "DCPU's model fits need the stored next observations"),
     "n_steps": sac_default(1, "DCPU's critics learn from 1-step targets"),
     "ent_coef": Rule(
@@ -204,19 +210,7 @@ RULES: dict[str, Rule] = {
     "eta2_alpha": POSITIVE,
     "dual_learning_rate": POSITIVE,
     "kl_backtracks": optional(int_at_least(0)),
-    "ensemble_size": int_at_least(1),
-    "num_elites": optional(int_at_least(1)),
-    "model_hidden_sizes": Rule(_is_hidden_sizes, "a sequence of ints >= 1"),
-    "model_type": one_of(*MODEL_TYPES),
-    "model_learning_rate": POSITIVE,
-    "model_weight_decay": NON_NEGATIVE,
-    "model_batch_size": int_at_least(1),
-    "model_max_epochs": optional(int_at_least(1)),
-    "model_fit_steps": optional(int_at_least(1)),
-    "model_patience": int_at_least(1),
-    "model_holdout_ratio": finite_in(0.0, 1.0, high_open=True),
-    "model_bootstrap": BOOL,
-    "calibrate": BOOL,
+    "model_kwargs": optional(DICT),
     "model_train_freq": int_at_least(1),
     "rollout_batch_size": int_at_least(1),
     "rollout_length": Rule(
@@ -226,49 +220,131 @@ RULES: dict[str, Rule] = {
     ),
     "model_buffer_iterations": int_at_least(1),
     "real_ratio": finite_in(0.0, 1.0),
-    "ppo_clip_range": finite_in(0.0, 1.0, low_open=True, high_open=True),
-    "ppo_gae_lambda": finite_in(0.0, 1.0),
-    "ppo_ent_coef": NON_NEGATIVE,
-    "ppo_vf_coef": NON_NEGATIVE,
-    "ppo_max_grad_norm": POSITIVE,
-    "bptt_horizon": int_at_least(1),
-    "bptt_max_grad_norm": POSITIVE,
-    "mpc_horizon": int_at_least(1),
-    "mpc_population": int_at_least(1),
-    "mpc_elites": int_at_least(1),
-    "mpc_iterations": int_at_least(1),
-    "mpc_init_std": optional(POSITIVE),
-    "mpc_search_space": one_of(*SEARCH_SPACES),
-    "mpc_plan_states": int_at_least(1),
-    "mpc_act_with_planner": BOOL,
+    "inner_kwargs": optional(DICT),
     "max_divergences": int_at_least(1),
     "reward_fn": AUTO_OR_CALLABLE,
     "termination_fn": AUTO_OR_CALLABLE,
     "stats_window_size": int_at_least(1),
     "tensorboard_log": optional(Rule(lambda v: isinstance(v, str | os.PathLike), "a path")),
-    "policy_kwargs": optional(Rule(lambda v: isinstance(v, dict), "a dict")),
+    "policy_kwargs": optional(DICT),
     "verbose": int_at_least(0),
     "seed": optional(Rule(_is_int, "an int")),
     "device": Rule(_is_device, "'auto', a torch.device or a device name such as 'cpu' or 'cuda'"),
     "_init_setup_model": BOOL,
 }
-# Parameters bounded by another one: value <= params[bound].
-UPPER_BOUNDS: dict[str, str] = {"num_elites": "ensemble_size", "mpc_elites": "mpc_population"}
+# The settings of the dynamics ensemble and its fits (model_kwargs), with their defaults.
+MODEL_DEFAULTS: dict[str, Any] = {
+    "ensemble_size": 5,
+    "num_elites": None,
+    "hidden_sizes": (200, 200, 200, 200, 200),
+    "model_type": "deterministic",
+    "learning_rate": 1e-3,
+    "weight_decay": 1e-4,
+    "batch_size": 256,
+    "max_epochs": None,
+    "fit_steps": None,
+    "patience": 5,
+    "holdout_ratio": 0.1,
+    "bootstrap": True,
+    "calibrate": False,
+}
+MODEL_RULES: dict[str, Rule] = {
+    "ensemble_size": int_at_least(1),
+    "num_elites": optional(int_at_least(1)),
+    "hidden_sizes": Rule(_is_hidden_sizes, "a sequence of ints >= 1"),
+    "model_type": one_of(*MODEL_TYPES),
+    "learning_rate": POSITIVE,
+    "weight_decay": NON_NEGATIVE,
+    "batch_size": int_at_least(1),
+    "max_epochs": optional(int_at_least(1)),
+    "fit_steps": optional(int_at_least(1)),
+    "patience": int_at_least(1),
+    "holdout_ratio": finite_in(0.0, 1.0, high_open=True),
+    "bootstrap": BOOL,
+    "calibrate": BOOL,
+}
+# Each back end's settings (inner_kwargs), with their defaults. SAC has none of its own: real_ratio
+# and the model buffer's size are DCPU's parameters (model_buffer_iterations, rollout_*).
+INNER_DEFAULTS: dict[str, dict[str, Any]] = {"sac": {}, "ppo": PPO_DEFAULTS, "bptt": BPTT_DEFAULTS, "mpc": MPC_DEFAULTS}
+INNER_RULES: dict[str, dict[str, Rule]] = {
+    "sac": {},
+    "ppo": {
+        "clip_range": finite_in(0.0, 1.0, low_open=True, high_open=True),
+        "gae_lambda": finite_in(0.0, 1.0),
+        "ent_coef": NON_NEGATIVE,
+        "vf_coef": NON_NEGATIVE,
+        "max_grad_norm": POSITIVE,
+    },
+    "bptt": {"horizon": int_at_least(1), "max_grad_norm": POSITIVE},
+    "mpc": {
+        "horizon": int_at_least(1),
+        "population": int_at_least(1),
+        "elites": int_at_least(1),
+        "iterations": int_at_least(1),
+        "init_std": optional(POSITIVE),
+        "search_space": one_of(*SEARCH_SPACES),
+        "plan_states": int_at_least(1),
+        "act_with_planner": BOOL,
+    },
+}
+# Entries bounded by another entry of the same dict: value <= entries[bound].
+UPPER_BOUNDS: dict[str, str] = {"num_elites": "ensemble_size", "elites": "population"}
+
+
+def with_defaults(parameter: str, given: Mapping[str, Any] | None, inner_optimizer: str) -> dict[str, Any]:
+    """
+    The entries of ``parameter``: the ``given`` ones, and the defaults of the others.
+
+    :param parameter: ``"model_kwargs"`` or ``"inner_kwargs"``.
+    :param given: The entries given (``None``: none).
+    :param inner_optimizer: The back end, whose entries ``inner_kwargs`` takes.
+    """
+    defaults = MODEL_DEFAULTS if parameter == "model_kwargs" else INNER_DEFAULTS[inner_optimizer]
+    return {**defaults, **(given or {})}
 
 
 def validate_hyperparameters(params: Mapping[str, Any]) -> None:
     """
-    Check every hyperparameter of :data:`RULES` found in ``params`` (others are ignored).
+    Check every hyperparameter of :data:`RULES` found in ``params`` (others are ignored), and the
+    entries of ``model_kwargs`` and ``inner_kwargs`` (those of ``params["inner_optimizer"]``).
 
     :param params: Hyperparameters by name: the constructor's arguments, or the ``data`` stored
         in a saved zip (then values are as set up: ``train_freq`` a ``TrainFreq``, tuples as lists).
-    :raises ValueError: For the first value that is not allowed, naming the parameter, its value and
-        what is allowed (:class:`Unsupported` for SAC features DCPU does not have).
+    :raises ValueError: For the first value that is not allowed, naming the parameter (or the entry,
+        ``model_kwargs['hidden_sizes']``), its value and what is allowed (:class:`Unsupported` for
+        SAC features DCPU does not have); for an entry that ``model_kwargs`` or the back end does not
+        take, naming the entries it takes.
     """
     for name, rule in RULES.items():
         if name in params and not rule.ok(params[name]):
             raise rule.error(f"{name}={params[name]!r} is invalid: it must be {rule.allowed}.")
-    for name, bound in UPPER_BOUNDS.items():
-        value, limit = params.get(name), params.get(bound)
+    for parameter in ("model_kwargs", "inner_kwargs"):
+        if params.get(parameter) is not None:
+            _validate_entries(parameter, params[parameter], params["inner_optimizer"])
+
+
+def _validate_entries(parameter: str, given: Mapping[str, Any], inner_optimizer: str) -> None:
+    rules = MODEL_RULES if parameter == "model_kwargs" else INNER_RULES[inner_optimizer]
+    for key in given:
+        if key not in rules:
+            raise ValueError(_unknown_entry(parameter, key, inner_optimizer))
+    entries = with_defaults(parameter, given, inner_optimizer)
+    for key, rule in rules.items():
+        if not rule.ok(entries[key]):
+            raise rule.error(f"{parameter}[{key!r}]={entries[key]!r} is invalid: it must be {rule.allowed}.")
+    for key, bound in UPPER_BOUNDS.items():
+        value, limit = entries.get(key), entries.get(bound)
         if value is not None and limit is not None and value > limit:
-            raise ValueError(f"{name}={value!r} is invalid: it must be an int in [1, {bound}={limit}].")
+            raise ValueError(
+                f"{parameter}[{key!r}]={value!r} is invalid: it must be an int in [1, {parameter}[{bound!r}]={limit}]."
+            )
+
+
+def _unknown_entry(parameter: str, key: Any, inner_optimizer: str) -> str:
+    """The error for an entry ``key`` that ``parameter`` does not take: what it takes, and where ``key`` belongs."""
+    if parameter == "model_kwargs":
+        return f"model_kwargs[{key!r}] is not a setting of the dynamics model: model_kwargs takes {', '.join(MODEL_RULES)}."
+    takes = ", ".join(INNER_RULES[inner_optimizer]) or "no entries (inner_kwargs={})"
+    owners = [name for name, rules in INNER_RULES.items() if key in rules]
+    elsewhere = f" ({key!r} is a setting of inner_optimizer={' or '.join(map(repr, owners))})" if owners else ""
+    return f"inner_kwargs[{key!r}] is not a setting of inner_optimizer={inner_optimizer!r}, which takes {takes}{elsewhere}."

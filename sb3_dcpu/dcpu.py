@@ -1,5 +1,6 @@
 """DCPU: Dual Conservative Policy Update (Zhang), a model-based off-policy algorithm for SB3."""
 
+import inspect
 import io
 import pathlib
 import time
@@ -22,16 +23,17 @@ from stable_baselines3.common.save_util import json_to_data, recursive_getattr
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
-from sb3_dcpu.config import EXPLORATION_MODES, Unsupported, validate_hyperparameters
-from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble, ModelType
-from sb3_dcpu.dynamics.reward import RewardFn, reward_fn_for
-from sb3_dcpu.dynamics.termination import TerminationFn, termination_fn_for
+from sb3_dcpu.config import Unsupported, validate_hyperparameters
+from sb3_dcpu.configuration import RENAMED, SETTINGS, configure, from_flat_names, reject_renamed, runs_updates
+from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
+from sb3_dcpu.dynamics.reward import RewardFn
+from sb3_dcpu.dynamics.termination import TerminationFn
 from sb3_dcpu.envs.finite import VecCheckFinite
 from sb3_dcpu.guards import Snapshot
 from sb3_dcpu.inner.base import InnerOptimizer, Procedure
 from sb3_dcpu.inner.bptt import ConstrainedBPTT
 from sb3_dcpu.inner.mpc import ConstrainedDistillation
-from sb3_dcpu.inner.planning import DEFAULT_INIT_STD, ModelPredictiveControl
+from sb3_dcpu.inner.planning import ModelPredictiveControl
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
 from sb3_dcpu.persistence import atomic_write, with_suffix
@@ -42,15 +44,19 @@ from sb3_dcpu.trust_regions import TrustRegion, TrustRegionSpec, make_trust_regi
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
 
 
-def _read_model_zip(path: pathlib.Path, custom_objects: dict[str, Any] | None) -> dict[str, Any]:
+def _read_model_zip(path: pathlib.Path | io.BufferedIOBase, custom_objects: dict[str, Any] | None) -> dict[str, Any]:
     """
     The hyperparameters stored in ``path`` (its ``data`` member), after checking that it is a
-    complete SB3 model zip; a ``ValueError`` naming the file otherwise.
+    complete SB3 model zip; a ``ValueError`` naming the file otherwise. A file object is read
+    from its current position, and left there.
     """
-    if not path.exists() and path.with_suffix(".zip").exists():
-        path = path.with_suffix(".zip")  # SB3 appends the suffix too
-    if not path.exists():
-        raise ValueError(f"No model file at {path}: give the path of a .zip written by DCPU.save().")
+    if isinstance(path, pathlib.Path):
+        if not path.exists() and path.with_suffix(".zip").exists():
+            path = path.with_suffix(".zip")  # SB3 appends the suffix too
+        if not path.exists():
+            raise ValueError(f"No model file at {path}: give the path of a .zip written by DCPU.save().")
+    else:
+        start = path.tell()
     try:
         with zipfile.ZipFile(path) as archive:
             broken = archive.testzip()
@@ -64,6 +70,9 @@ def _read_model_zip(path: pathlib.Path, custom_objects: dict[str, Any] | None) -
         raise ValueError(
             f"{path} is not a readable zip file ({error}): it is truncated or corrupted. Load another copy."
         ) from error
+    finally:
+        if not isinstance(path, pathlib.Path):
+            path.seek(start)  # for SB3's load, which reads the same file object
     if broken is not None:
         raise ValueError(
             f"{path} is corrupted: its member {broken!r} is truncated or fails its checksum (a save cut short?). "
@@ -94,6 +103,14 @@ def _torch_file_broken(archive: zipfile.ZipFile, name: str) -> bool:
             return member.testzip() is not None
     except zipfile.BadZipFile:
         return True
+
+
+def _env_name(env: VecEnv | None) -> str | None:
+    """The task's ``EnvSpec.name``: ``None`` without env, or for an env without spec."""
+    if env is None:
+        return None
+    spec = env.get_attr("spec", indices=[0])[0]
+    return None if spec is None else spec.name
 
 
 def _wrap_eval_envs_alike(callback: BaseCallback) -> None:
@@ -166,14 +183,14 @@ class DCPU(OffPolicyAlgorithm):
         same trust-region terms, a state-value function per procedure; ``gradient_steps``
         minibatch updates per procedure; real transitions are not mixed in, so ``real_ratio``
         does not apply, and longer rollouts than SAC's suit it), ``"bptt"`` (Algorithm 3: the
-        return of ``bptt_horizon``-step rollouts through the differentiable ensemble plus a
+        return of ``inner_kwargs["horizon"]``-step rollouts through the differentiable ensemble plus a
         learned terminal value, back-propagated into the actor; ``gradient_steps`` steps per
         procedure, each on ``batch_size`` fresh real start states) or ``"mpc"`` (Algorithm 4,
         POPLIN-A: CEM over action sequences under the mean model for the locally greedy
         update and under the ensemble expectation for the conservative one, started from the
         policy's own actions; each procedure's policy is distilled from the plans of
-        ``mpc_plan_states`` real states by behaviour cloning under its trust region, and the
-        real env steps come from the planner when ``mpc_act_with_planner``).
+        ``inner_kwargs["plan_states"]`` real states by behaviour cloning under its trust region,
+        and the real env steps come from the planner when ``inner_kwargs["act_with_planner"]``).
     :param exploration: How the policy is updated on the model (the data collection and model
         learning are the same for all): ``"dcpu"`` (the dual conservative update, Algorithm 8),
         ``"greedy"`` (Algorithm 5: one unconstrained SAC update on rollouts whose transitions
@@ -209,61 +226,68 @@ class DCPU(OffPolicyAlgorithm):
         the bound holds and binds), and a step that lowers the SAC surrogate is halved until it
         improves (TRPO's acceptance rule). ``0``: the Lagrangian alone (the authors' code), which
         bounds the KL only on average. ``None``: 10.
-    :param ensemble_size: Number of dynamics members E.
-    :param num_elites: Members used in rollouts, the best on the holdout (``None``: all).
-    :param model_hidden_sizes: Hidden widths of each member (paper: five layers of 200).
-    :param model_type: ``"deterministic"`` (the paper's) or ``"probabilistic"`` (PETS style).
-    :param model_learning_rate: Adam learning rate of the ensemble.
-    :param model_weight_decay: L2 penalty of the ensemble.
-    :param model_batch_size: Minibatch size per member when fitting the ensemble.
-    :param model_max_epochs: Maximum epochs per fit; ``None`` trains until the holdout loss
-        stops improving (MBPO's rule). A fixed small number (the authors' code trains 20)
-        leaves the model underfitted while data is scarce.
-    :param model_fit_steps: Budget of minibatch steps per fit (``None``: none), so that a fit
-        costs the same at 100,000 transitions as at 10,000; early stopping still ends it sooner.
-    :param model_patience: Epochs without a 1% holdout improvement before early stopping.
-    :param model_holdout_ratio: Fraction of the real data held out for early stopping
-        and elite selection, fixed per transition when it is stored (by its place in the
-        replay buffer), so that warm-started members are never evaluated on data they trained on.
-    :param model_bootstrap: Bootstrap each member's data (else each member sees all data
-        in its own order).
-    :param calibrate: Recalibrate the ensemble's predictive std on the holdout split after each
-        fit (Kuleshov et al. 2018, a per-output temperature minimizing the squared calibration
-        error over quantiles); the temperature scales each member's deviation from the ensemble
-        mean in rollouts and the disagreement omega.
+    :param model_kwargs: Settings of the dynamics ensemble and its fits, by key (those left out
+        at their defaults):
+
+        - ``ensemble_size`` (5): number of members E.
+        - ``num_elites`` (``None``: all): members used in rollouts, the best on the holdout.
+        - ``hidden_sizes`` (``(200,) * 5``, the paper's): hidden widths of each member.
+        - ``model_type`` (``"deterministic"``, the paper's): or ``"probabilistic"`` (PETS style).
+        - ``learning_rate`` (1e-3): Adam learning rate of the ensemble.
+        - ``weight_decay`` (1e-4): L2 penalty of the ensemble.
+        - ``batch_size`` (256): minibatch size per member when fitting the ensemble.
+        - ``max_epochs`` (``None``: until the holdout loss stops improving, MBPO's rule): epochs
+          per fit at most; a fixed small number (the authors' code trains 20) underfits while data is scarce.
+        - ``fit_steps`` (``None``: no budget): minibatch steps per fit at most, so that a fit costs
+          the same at 100,000 transitions as at 10,000; early stopping still ends it sooner.
+        - ``patience`` (5): epochs without a 1% holdout improvement before early stopping.
+        - ``holdout_ratio`` (0.1): fraction of the real data held out for early stopping and elite
+          selection, fixed per transition by its place in the replay buffer, so that warm-started
+          members are never evaluated on data they trained on.
+        - ``bootstrap`` (``True``): bootstrap each member's data (else each member sees all data in its own order).
+        - ``calibrate`` (``False``): recalibrate the predictive std on the holdout after each fit
+          (Kuleshov et al. 2018, a per-output temperature that scales each member's deviation from
+          the ensemble mean in rollouts and the disagreement omega).
     :param model_train_freq: Real steps between two fits of the ensemble.
     :param rollout_batch_size: Model rollouts started per procedure and iteration.
     :param rollout_length: Model rollout length: an int, or MBPO's linear schedule
         ``(start_step, end_step, min_length, max_length)`` over real steps.
     :param model_buffer_iterations: Iterations of model rollouts each model buffer retains.
     :param real_ratio: Fraction of real transitions in each SAC batch.
-    :param ppo_clip_range: PPO's clipping of the probability ratio.
-    :param ppo_gae_lambda: GAE's lambda for PPO's advantages.
-    :param ppo_ent_coef: PPO's entropy bonus.
-    :param ppo_vf_coef: Weight of PPO's value loss.
-    :param ppo_max_grad_norm: Gradient-norm clipping of PPO's updates.
-    :param bptt_horizon: Rollout length of ``inner_optimizer="bptt"`` (short keeps the
-        gradients through the model stable).
-    :param bptt_max_grad_norm: Gradient-norm clipping of the BPTT actor and value updates.
-    :param mpc_horizon: Planning horizon of ``inner_optimizer="mpc"``.
-    :param mpc_population: Candidate action sequences per CEM round.
-    :param mpc_elites: Sequences CEM refits its Gaussian to.
-    :param mpc_iterations: CEM rounds per plan.
-    :param mpc_init_std: Initial std of CEM's Gaussian around the policy's actions (action
-        scale [-1, 1]), or with ``mpc_search_space="parameters"`` of the perturbation of the
-        actor's head bias in pre-tanh units (its weights get ``mpc_init_std / sqrt(latent_dim)``).
-        ``None``: 0.5 for actions, 3.0 for parameters (a trained actor's saturated tanh hardly
-        moves under smaller perturbations; measured on Pendulum-v1, README "The back ends").
-    :param mpc_search_space: What CEM searches: ``"actions"`` (POPLIN-A: action sequences,
-        starting at the policy's) or ``"parameters"`` (POPLIN-P: perturbations of the actor's
-        last layer, each decoded into that perturbed policy's actions along its model rollout).
-    :param mpc_plan_states: Real start states planned from per procedure and iteration, whose
-        plans the policy is distilled from.
-    :param mpc_act_with_planner: Whether the real env steps of ``learn`` come from the planner
-        (else from the distilled policy). The executed policy is then the planner's, which the
-        trust regions do not bound: they bound the distilled policy it starts from.
-        ``predict(..., use_planner=True)`` plans outside ``learn``; by default ``predict`` uses
-        the distilled policy.
+    :param inner_kwargs: Settings of the back end ``inner_optimizer``, by key (those left out at
+        their defaults; a key of another back end is an error). ``"sac"`` has none. ``"ppo"``:
+
+        - ``clip_range`` (0.2): PPO's clipping of the probability ratio.
+        - ``gae_lambda`` (0.95): GAE's lambda for PPO's advantages.
+        - ``ent_coef`` (0.0): PPO's entropy bonus.
+        - ``vf_coef`` (0.5): weight of PPO's value loss.
+        - ``max_grad_norm`` (0.5): gradient-norm clipping of PPO's updates.
+
+        ``"bptt"``:
+
+        - ``horizon`` (5): rollout length through the model (short keeps its gradients stable).
+        - ``max_grad_norm`` (1.0): gradient-norm clipping of the actor and value updates.
+
+        ``"mpc"``:
+
+        - ``horizon`` (15): planning horizon.
+        - ``population`` (100): candidate action sequences per CEM round.
+        - ``elites`` (10): sequences CEM refits its Gaussian to.
+        - ``iterations`` (3): CEM rounds per plan.
+        - ``init_std`` (``None``: 0.5 for actions, 3.0 for parameters, as a trained actor's saturated
+          tanh hardly moves under smaller perturbations; README "The back ends"): initial std of
+          CEM's Gaussian around the policy's actions (action scale [-1, 1]), or with
+          ``search_space="parameters"`` of the perturbation of the actor's head bias in pre-tanh
+          units (its weights get ``init_std / sqrt(latent_dim)``).
+        - ``search_space`` (``"actions"``): what CEM searches, action sequences starting at the
+          policy's (POPLIN-A) or ``"parameters"``, perturbations of the actor's last layer, each
+          decoded into that perturbed policy's actions along its model rollout (POPLIN-P).
+        - ``plan_states`` (32): real start states planned from per procedure and iteration,
+          whose plans the policy is distilled from.
+        - ``act_with_planner`` (``True``): whether the real env steps of ``learn`` come from the
+          planner (else from the distilled policy); the trust regions bound the distilled policy
+          the planner starts from, not the planner. ``predict(..., use_planner=True)`` plans
+          outside ``learn``; by default ``predict`` uses the distilled policy.
     :param max_divergences: A non-finite loss in a model fit or a policy update restores that
         part's last good weights and training goes on (logged as ``train/divergences``); this
         many in a row raise a ``RuntimeError``.
@@ -323,39 +347,13 @@ class DCPU(OffPolicyAlgorithm):
         eta2_alpha: float = 1.0,
         dual_learning_rate: float = 3e-3,
         kl_backtracks: int | None = None,
-        ensemble_size: int = 5,
-        num_elites: int | None = None,
-        model_hidden_sizes: tuple[int, ...] | list[int] = (200, 200, 200, 200, 200),
-        model_type: ModelType = "deterministic",
-        model_learning_rate: float = 1e-3,
-        model_weight_decay: float = 1e-4,
-        model_batch_size: int = 256,
-        model_max_epochs: int | None = None,
-        model_fit_steps: int | None = None,
-        model_patience: int = 5,
-        model_holdout_ratio: float = 0.1,
-        model_bootstrap: bool = True,
-        calibrate: bool = False,
+        model_kwargs: dict[str, Any] | None = None,
         model_train_freq: int = 250,
         rollout_batch_size: int = 1000,
         rollout_length: RolloutLength = 1,
         model_buffer_iterations: int = 10,
         real_ratio: float = 0.1,
-        ppo_clip_range: float = 0.2,
-        ppo_gae_lambda: float = 0.95,
-        ppo_ent_coef: float = 0.0,
-        ppo_vf_coef: float = 0.5,
-        ppo_max_grad_norm: float = 0.5,
-        bptt_horizon: int = 5,
-        bptt_max_grad_norm: float = 1.0,
-        mpc_horizon: int = 15,
-        mpc_population: int = 100,
-        mpc_elites: int = 10,
-        mpc_iterations: int = 3,
-        mpc_init_std: float | None = None,
-        mpc_search_space: str = "actions",
-        mpc_plan_states: int = 32,
-        mpc_act_with_planner: bool = True,
+        inner_kwargs: dict[str, Any] | None = None,
         max_divergences: int = 10,
         reward_fn: RewardFn | str | None = None,
         termination_fn: TerminationFn | str | None = "auto",
@@ -367,7 +365,8 @@ class DCPU(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        validate_hyperparameters(locals())  # before any work: the env is not even made yet
+        params = dict(locals())
+        validate_hyperparameters(params)  # before any work: the env is not even made yet
         super().__init__(
             policy,
             env,
@@ -392,55 +391,8 @@ class DCPU(OffPolicyAlgorithm):
             supported_action_spaces=None,  # checked below, with a message that says what is supported
             support_multi_env=True,
         )
-        self.ent_coef = ent_coef
-        self.target_entropy = target_entropy
-        self.inner_optimizer = inner_optimizer
-        self.exploration = exploration
-        self.ofu_beta = ofu_beta
-        self.ofu_sigma = ofu_sigma
-        self.local_update = local_update
-        self.conservative_update = conservative_update
-        self.eta1 = eta1
-        self.eta2 = eta2
-        self.eta2_alpha = eta2_alpha
-        self.dual_learning_rate = dual_learning_rate
-        self.kl_backtracks = 10 if kl_backtracks is None else kl_backtracks
-        self.ensemble_size = ensemble_size
-        self.num_elites = num_elites
-        self.model_hidden_sizes = tuple(model_hidden_sizes)
-        self.model_type = model_type
-        self.model_learning_rate = model_learning_rate
-        self.model_weight_decay = model_weight_decay
-        self.model_batch_size = model_batch_size
-        self.model_max_epochs = model_max_epochs
-        self.model_fit_steps = model_fit_steps
-        self.model_patience = model_patience
-        self.model_holdout_ratio = model_holdout_ratio
-        self.model_bootstrap = model_bootstrap
-        self.calibrate = calibrate
-        self.model_train_freq = model_train_freq
-        self.rollout_batch_size = rollout_batch_size
-        self.rollout_length = rollout_length
-        self.model_buffer_iterations = model_buffer_iterations
-        self.real_ratio = real_ratio
-        self.ppo_clip_range = ppo_clip_range
-        self.ppo_gae_lambda = ppo_gae_lambda
-        self.ppo_ent_coef = ppo_ent_coef
-        self.ppo_vf_coef = ppo_vf_coef
-        self.ppo_max_grad_norm = ppo_max_grad_norm
-        self.bptt_horizon = bptt_horizon
-        self.bptt_max_grad_norm = bptt_max_grad_norm
-        self.mpc_horizon = mpc_horizon
-        self.mpc_population = mpc_population
-        self.mpc_elites = mpc_elites
-        self.mpc_iterations = mpc_iterations
-        self.mpc_init_std = mpc_init_std
-        self.mpc_search_space = mpc_search_space
-        self.mpc_plan_states = mpc_plan_states
-        self.mpc_act_with_planner = mpc_act_with_planner
-        self.max_divergences = max_divergences
-        self.reward_fn = reward_fn
-        self.termination_fn = termination_fn
+        # "auto" and None resolved, the settings checked together, model_kwargs and inner_kwargs completed.
+        self.__dict__.update(configure(params, _env_name(self.env), getattr(self, "action_space", None)))
         # Training state that is saved with the model (plain attributes).
         self.rollout_disagreement: float | None = None
         self._last_model_fit_step: int | None = None
@@ -453,66 +405,12 @@ class DCPU(OffPolicyAlgorithm):
         self.planner_steps = 0  # env steps acted by the mpc planner
         # PSRL's member for the current real episode (None: draw one at the next iteration).
         self.psrl_member: int | None = None
-        self._validate_hyperparameters()
-        if self.env is not None and termination_fn == "auto":
-            self.termination_fn = termination_fn_for(self._env_name())
-        if self.env is not None and reward_fn == "auto":
-            self.reward_fn = reward_fn_for(self._env_name())
         if _init_setup_model:
             self._setup_model()
 
-    # ------------------------------------------------------------------ validation
-    def _validate_hyperparameters(self) -> None:
-        """Check how the hyperparameters fit together (each one alone is checked by ``validate_hyperparameters``)."""
-        if self.exploration == "ofu" and self.inner_optimizer in ("bptt", "mpc"):
-            raise ValueError(
-                f"exploration='ofu' needs a learner that optimizes the hallucinated controls, which "
-                f"inner_optimizer={self.inner_optimizer!r} does not: use inner_optimizer='sac' or 'ppo'."
-            )
-        if not isinstance(self.rollout_length, int):
-            self.rollout_length = tuple(self.rollout_length)  # type: ignore[assignment]
-        self._resolve_update_structure()
-        # Builds (and so validates) the trust regions once; _setup_model builds the ones used.
-        make_trust_region(self.eta1, "eta1", self.eta2_alpha)
-        make_trust_region(self.eta2, "eta2", self.eta2_alpha)
-
-    def _resolve_update_structure(self) -> None:
-        """Check that exploration mode, ablations and thresholds fit together; resolve ``"auto"``."""
-        if self.exploration not in EXPLORATION_MODES:
-            raise ValueError(f"exploration={self.exploration!r} is not supported: use one of {EXPLORATION_MODES}.")
-        if self.exploration != "dcpu":
-            for name in ("local_update", "conservative_update"):
-                if not getattr(self, name):
-                    raise ValueError(
-                        f"{name}=False is an ablation of exploration='dcpu'; exploration={self.exploration!r} "
-                        "has a single policy update. Use exploration='dcpu' or leave it True."
-                    )
-        elif not (self.local_update or self.conservative_update):
-            raise ValueError(
-                "local_update=False and conservative_update=False leave DCPU no policy update: keep at least one, "
-                "or use exploration='greedy' for an unconstrained update."
-            )
-        for name, runs in (("eta1", self._runs_local_update), ("eta2", self._runs_conservative_update)):
-            value = getattr(self, name)
-            if isinstance(value, str) and value == "auto":
-                setattr(self, name, 0.1 if runs and self.exploration == "dcpu" else None)
-            elif self.exploration != "dcpu":
-                raise ValueError(
-                    f"{name}={value!r} has no effect with exploration={self.exploration!r}, whose policy update is "
-                    "unconstrained (paper, Algorithms 5-7): leave it unset, or use exploration='dcpu'."
-                )
-            elif not runs:
-                ablation = "local_update" if name == "eta1" else "conservative_update"
-                raise ValueError(f"{name}={value!r} has no effect with {ablation}=False: leave it unset.")
-
-    @property
-    def _runs_local_update(self) -> bool:
-        return self.exploration == "dcpu" and self.local_update
-
     @property
     def _runs_conservative_update(self) -> bool:
-        # greedy and psrl run their single update through the conservative procedure's networks.
-        return self.exploration != "dcpu" or self.conservative_update
+        return runs_updates(self.exploration, self.local_update, self.conservative_update)[1]
 
     @staticmethod
     def _wrap_env(env: GymEnv | str, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
@@ -539,11 +437,6 @@ class DCPU(OffPolicyAlgorithm):
                 "Use a continuous-control env, or SB3's DQN/PPO for discrete actions."
             )
 
-    def _env_name(self) -> str | None:
-        assert self.env is not None
-        spec = self.env.get_attr("spec", indices=[0])[0]
-        return None if spec is None else spec.name
-
     # ------------------------------------------------------------------ model set-up
     def _setup_model(self) -> None:
         obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
@@ -554,25 +447,17 @@ class DCPU(OffPolicyAlgorithm):
         super()._setup_model()
         self._create_aliases()
         action_dim = int(self.action_space.shape[0])  # type: ignore[index]
-        # OFU's learners act in (a, u); the entropy (bonus and target) covers the real action
-        # alone, so that it does not dilute the optimism in u.
-        if self.target_entropy == "auto":
-            self.target_entropy = -float(action_dim)
-        self.target_entropy = float(self.target_entropy)
-        for name, resolve in (("reward_fn", reward_fn_for), ("termination_fn", termination_fn_for)):
-            if getattr(self, name) == "auto":  # built without an env to read the task from
-                setattr(self, name, None if self.env is None else resolve(self._env_name()))
-
+        model = self.model_kwargs
         self.dynamics = DynamicsEnsemble(
             obs_dim,
             action_dim,
-            ensemble_size=self.ensemble_size,
-            num_elites=self.num_elites,
-            hidden_sizes=self.model_hidden_sizes,
-            model_type=self.model_type,
+            ensemble_size=model["ensemble_size"],
+            num_elites=model["num_elites"],
+            hidden_sizes=model["hidden_sizes"],
+            model_type=model["model_type"],
             learn_reward=self.reward_fn is None,
-            learning_rate=self.model_learning_rate,
-            weight_decay=self.model_weight_decay,
+            learning_rate=model["learning_rate"],
+            weight_decay=model["weight_decay"],
         ).to(self.device)
 
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
@@ -585,14 +470,15 @@ class DCPU(OffPolicyAlgorithm):
         # The planner of the mpc back end (its learners distil it; predict and learn can act with it).
         self.planner: ModelPredictiveControl | None = None
         if self.inner_optimizer == "mpc":
+            mpc = self.inner_kwargs
             self.planner = ModelPredictiveControl(
                 self.dynamics,
-                horizon=self.mpc_horizon,
-                population=self.mpc_population,
-                elites=self.mpc_elites,
-                iterations=self.mpc_iterations,
-                init_std=DEFAULT_INIT_STD[self.mpc_search_space] if self.mpc_init_std is None else self.mpc_init_std,
-                search_space=self.mpc_search_space,
+                horizon=mpc["horizon"],
+                population=mpc["population"],
+                elites=mpc["elites"],
+                iterations=mpc["iterations"],
+                init_std=mpc["init_std"],
+                search_space=mpc["search_space"],
                 gamma=self.gamma,
                 reward_fn=self.reward_fn,  # type: ignore[arg-type]
                 termination_fn=self.termination_fn,  # type: ignore[arg-type]
@@ -633,18 +519,15 @@ class DCPU(OffPolicyAlgorithm):
             )  # fmt: skip
         if self.inner_optimizer == "mpc":
             assert self.planner is not None
-            return ConstrainedDistillation(name, actor, reference, trust_region, self.planner, self.mpc_plan_states)
+            plan_states = self.inner_kwargs["plan_states"]
+            return ConstrainedDistillation(name, actor, reference, trust_region, self.planner, plan_states)
         value = policy.value_q if local else policy.value
+        # The bptt and ppo entries of inner_kwargs are their learners' keyword arguments.
         if self.inner_optimizer == "bptt":
             return ConstrainedBPTT(
-                name, actor, reference, value, trust_region, gamma=self.gamma, horizon=self.bptt_horizon,
-                max_grad_norm=self.bptt_max_grad_norm, **entropy,
-            )  # fmt: skip
-        return ConstrainedPPO(
-            name, actor, reference, value, trust_region, gamma=self.gamma, gae_lambda=self.ppo_gae_lambda,
-            clip_range=self.ppo_clip_range, ent_coef=self.ppo_ent_coef, vf_coef=self.ppo_vf_coef,
-            max_grad_norm=self.ppo_max_grad_norm,
-        )  # fmt: skip
+                name, actor, reference, value, trust_region, gamma=self.gamma, **self.inner_kwargs, **entropy
+            )
+        return ConstrainedPPO(name, actor, reference, value, trust_region, gamma=self.gamma, **self.inner_kwargs)
 
     @property
     def local_buffer(self) -> ModelBuffer | None:
@@ -753,7 +636,7 @@ class DCPU(OffPolicyAlgorithm):
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         # The mpc back end collects its real data with the planner (POPLIN's data collection).
-        self._planning_in_learn = self.inner_optimizer == "mpc" and self.mpc_act_with_planner
+        self._planning_in_learn = self.inner_optimizer == "mpc" and self.inner_kwargs["act_with_planner"]
         try:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         finally:
@@ -773,7 +656,7 @@ class DCPU(OffPolicyAlgorithm):
         :param use_planner: ``True``: the planner's first action (CEM under the ensemble
             expectation, started from the policy's actions); ``False``: the distilled policy's.
             ``None`` (default): the policy, except for ``learn``'s own env steps when
-            ``mpc_act_with_planner`` (the planner's cost per step is then logged as
+            ``inner_kwargs["act_with_planner"]`` (the planner's cost per step is then logged as
             ``mpc/planner_ms_per_step``).
         """
         planning = self._planning_in_learn if use_planner is None else use_planner
@@ -807,11 +690,29 @@ class DCPU(OffPolicyAlgorithm):
     ) -> SelfDCPU:
         """
         SB3's ``load``, after checking that ``path`` is a complete model zip and that its
-        hyperparameters (with ``kwargs`` overriding them) are valid, before any network is built.
+        hyperparameters (with ``kwargs`` overriding them) are valid, and configuring them as the
+        constructor does, before any network is built.
+
+        ``kwargs`` that are ``model_kwargs`` or ``inner_kwargs`` change the stored dicts' entries
+        they name, the others stay. A zip saved with the old flat names (before ``model_kwargs``
+        and ``inner_kwargs``) loads as the same model.
         """
-        if isinstance(path, str | pathlib.Path):
-            validate_hyperparameters({**_read_model_zip(pathlib.Path(path), custom_objects), **kwargs})
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        reject_renamed(kwargs, "DCPU.load's keyword arguments")
+        source = pathlib.Path(path) if isinstance(path, str | pathlib.Path) else path
+        stored = from_flat_names(_read_model_zip(source, custom_objects))
+        # A setting the zip lacks (saved before it existed) keeps its default, as in SB3's load.
+        signature = inspect.signature(DCPU.__init__).parameters
+        params = {**{name: signature[name].default for name in SETTINGS}, **stored, **kwargs}
+        for name in ("model_kwargs", "inner_kwargs"):
+            params[name] = {**(stored.get(name) or {}), **(kwargs.get(name) or {})}
+        validate_hyperparameters(params)
+        if env is not None:  # wrapped here to read its task; SB3's load keeps a wrapped env as it is
+            env = cls._wrap_env(env, params["verbose"])
+        settings = configure(params, _env_name(env), params["action_space"])
+        model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **{**kwargs, **settings})
+        for name in RENAMED.keys() & vars(model).keys():  # SB3's load set a flat-name zip's old names too
+            delattr(model, name)
+        return model
 
     def save(
         self,
@@ -899,7 +800,7 @@ class DCPU(OffPolicyAlgorithm):
         rb = self.replay_buffer
         n = (rb.buffer_size if rb.full else rb.pos) * rb.n_envs
         index = th.arange(n, dtype=th.int64, device=self.device)
-        return (index * 2654435761) % 2**32 < int(self.model_holdout_ratio * 2**32)
+        return (index * 2654435761) % 2**32 < int(self.model_kwargs["holdout_ratio"] * 2**32)
 
     def _real_transitions(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         """All real transitions of the replay buffer, flattened over envs."""
@@ -922,17 +823,18 @@ class DCPU(OffPolicyAlgorithm):
             self.logger.record(f"time/{part}_s", seconds)
 
     def _fit_dynamics(self) -> None:
+        model = self.model_kwargs
         with self._timed("model_fit"):
             stats = self.dynamics.fit(
                 *self._real_transitions(),
-                batch_size=self.model_batch_size,
-                max_epochs=self.model_max_epochs,
-                patience=self.model_patience,
-                holdout_ratio=self.model_holdout_ratio,
-                bootstrap=self.model_bootstrap,
-                calibrate=self.calibrate,
+                batch_size=model["batch_size"],
+                max_epochs=model["max_epochs"],
+                patience=model["patience"],
+                holdout_ratio=model["holdout_ratio"],
+                bootstrap=model["bootstrap"],
+                calibrate=model["calibrate"],
                 holdout=self._holdout_mask(),
-                max_steps=self.model_fit_steps,
+                max_steps=model["fit_steps"],
             )
         self._last_model_fit_step = self.num_timesteps
         self._record_divergence("the dynamics model fit", stats["diverged"])
@@ -1008,7 +910,7 @@ class DCPU(OffPolicyAlgorithm):
             raise RuntimeError(
                 f"DCPU diverged {streak} times in a row in {part} (last at step {self.num_timesteps}); "
                 "the weights are the last good ones, so the model can be saved. Check the data for NaN/inf and lower "
-                "learning_rate or model_learning_rate, or raise max_divergences."
+                "learning_rate or model_kwargs['learning_rate'], or raise max_divergences."
             )
 
     def _sample_real(self, n: int) -> ReplayBufferSamples:

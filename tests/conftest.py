@@ -11,24 +11,29 @@ TINY: dict[str, Any] = dict(
     train_freq=25,
     gradient_steps=5,
     batch_size=32,
-    ensemble_size=3,
-    model_hidden_sizes=(32, 32),
-    model_batch_size=32,
-    model_max_epochs=3,
+    model_kwargs=dict(ensemble_size=3, hidden_sizes=(32, 32), batch_size=32, max_epochs=3),
     model_train_freq=50,
     rollout_batch_size=32,
     policy_kwargs=dict(net_arch=[32, 32]),
-    bptt_horizon=3,
-    mpc_horizon=5,
-    mpc_population=16,
-    mpc_elites=4,
-    mpc_plan_states=8,
 )
+# Each back end's small inner_kwargs (SAC and PPO run at their defaults).
+TINY_INNER: dict[str, dict[str, Any]] = {
+    "sac": {},
+    "ppo": {},
+    "bptt": dict(horizon=3),
+    "mpc": dict(horizon=5, population=16, elites=4, plan_states=8),
+}
 
 
 @pytest.fixture
 def tiny_kwargs() -> dict[str, Any]:
-    return {**TINY, "policy_kwargs": dict(TINY["policy_kwargs"])}
+    return {**TINY, "policy_kwargs": dict(TINY["policy_kwargs"]), "model_kwargs": dict(TINY["model_kwargs"])}
+
+
+@pytest.fixture
+def tiny_inner_kwargs() -> dict[str, dict[str, Any]]:
+    """:data:`TINY_INNER`, for ``inner_optimizer=name, inner_kwargs=tiny_inner_kwargs[name]``."""
+    return {name: dict(entries) for name, entries in TINY_INNER.items()}
 
 
 @pytest.fixture(autouse=True)

@@ -29,10 +29,12 @@ def test_cem_respects_the_bounds() -> None:
 
 @pytest.mark.parametrize("search_space", SEARCH_SPACES)
 @pytest.mark.parametrize("mode", ["mean", "ensemble"])
-def test_planner_finds_the_best_action_of_a_known_reward(tiny_kwargs, search_space, mode) -> None:
+def test_planner_finds_the_best_action_of_a_known_reward(tiny_kwargs, tiny_inner_kwargs, search_space, mode) -> None:
     # The reward -(a - target)^2 is known to the planner, so the best plan is the constant
     # target whatever the model predicts; the policy's own actions start far from it.
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", **tiny_kwargs)
+    model = DCPU(
+        "MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", inner_kwargs=tiny_inner_kwargs["mpc"], **tiny_kwargs
+    )
     model.learn(100)
     target = -0.6
     planner = ModelPredictiveControl(
@@ -56,8 +58,9 @@ def test_planner_finds_the_best_action_of_a_known_reward(tiny_kwargs, search_spa
     assert (plan.actions - target).abs().mean() < 0.05
 
 
-def test_parameter_space_planner_learns_saves_and_loads(tiny_kwargs, tmp_path) -> None:
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", mpc_search_space="parameters", **tiny_kwargs)
+def test_parameter_space_planner_learns_saves_and_loads(tiny_kwargs, tiny_inner_kwargs, tmp_path) -> None:
+    inner_kwargs = {**tiny_inner_kwargs["mpc"], "search_space": "parameters"}
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", inner_kwargs=inner_kwargs, **tiny_kwargs)
     model.learn(150)
     obs = np.zeros((2, 3), dtype=np.float32)
     th.manual_seed(3)
@@ -71,8 +74,10 @@ def test_parameter_space_planner_learns_saves_and_loads(tiny_kwargs, tmp_path) -
 
 
 @pytest.mark.parametrize("mode", ["mean", "ensemble"])
-def test_bptt_gradient_matches_finite_differences(tiny_kwargs, mode) -> None:
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="bptt", **tiny_kwargs)
+def test_bptt_gradient_matches_finite_differences(tiny_kwargs, tiny_inner_kwargs, mode) -> None:
+    model = DCPU(
+        "MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="bptt", inner_kwargs=tiny_inner_kwargs["bptt"], **tiny_kwargs
+    )
     model.learn(100)  # a fitted (tiny) model and value network
     learner = model.local_learner
     # (float32 throughout: SB3's actors cast their input to float32.)
@@ -100,8 +105,9 @@ def test_bptt_gradient_matches_finite_differences(tiny_kwargs, mode) -> None:
     th.testing.assert_close(grad.sum(), finite_difference, rtol=1e-2, atol=1e-4)
 
 
-def test_bptt_return_is_soft_with_the_entropy_coefficient(tiny_kwargs) -> None:
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="bptt", ent_coef=0.5, **tiny_kwargs)
+def test_bptt_return_is_soft_with_the_entropy_coefficient(tiny_kwargs, tiny_inner_kwargs) -> None:
+    bptt = dict(inner_optimizer="bptt", inner_kwargs=tiny_inner_kwargs["bptt"])
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, ent_coef=0.5, **bptt, **tiny_kwargs)
     model.learn(100)
     learner = model.local_learner
     assert learner.log_ent_coef is None and "local_learner.ent_coef_optimizer" not in model.get_parameters()
@@ -123,12 +129,12 @@ def test_bptt_return_is_soft_with_the_entropy_coefficient(tiny_kwargs) -> None:
     th.testing.assert_close(soft - plain, bonus, rtol=1e-4, atol=1e-5)
 
 
-def test_planner_errors_name_the_fix(tiny_kwargs) -> None:
+def test_planner_errors_name_the_fix(tiny_kwargs, tiny_inner_kwargs) -> None:
     sac = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
     obs = np.zeros(3, dtype=np.float32)
     with pytest.raises(ValueError, match="use_planner=True needs inner_optimizer='mpc'"):
         sac.predict(obs, use_planner=True)
-    mpc = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", **tiny_kwargs)
+    mpc = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="mpc", inner_kwargs=tiny_inner_kwargs["mpc"], **tiny_kwargs)
     with pytest.raises(ValueError, match="needs a fitted dynamics model: call learn"):
         mpc.predict(obs, use_planner=True)
     mpc.learn(100)

@@ -12,7 +12,9 @@ from benchmarks.algos import AlgoSpec, hyperparameters
 from sb3_dcpu import DCPU
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-TINY_DCPU = "learning_starts=50,gradient_steps=2,batch_size=16,ensemble_size=2,model_max_epochs=2,rollout_batch_size=16"
+TINY_DCPU = (
+    "learning_starts=50,gradient_steps=2,batch_size=16,model_kwargs={'ensemble_size':2,'max_epochs':2},rollout_batch_size=16"
+)
 
 
 def test_spec_parsing() -> None:
@@ -32,6 +34,8 @@ def test_spec_parsing() -> None:
     for variant in ("greedy", "local-only"):  # equal compute: twice DCPU's updates and rollouts per procedure
         _, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
         assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (200, 2000)
+    _, kwargs, _ = hyperparameters(AlgoSpec.parse("dcpu:model_kwargs={'max_epochs':50}"), "Pendulum-v1", 1000)
+    assert kwargs["model_kwargs"] == {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "max_epochs": 50}  # entry by entry
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
     assert "gradient_steps" not in kwargs  # two procedures, as DCPU
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo"), "Pendulum-v1", 1000)
@@ -137,7 +141,10 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
     assert profile["top_ops"]
 
     saturation.main(
-        ["--algo", f"dcpu:inner_optimizer='mpc',mpc_search_space='parameters',mpc_population=8,mpc_elites=2,{TINY_DCPU}"]
+        [
+            "--algo",
+            f"dcpu:inner_optimizer='mpc',inner_kwargs={{'search_space':'parameters','population':8,'elites':2}},{TINY_DCPU}",
+        ]
         + ["--steps", "100", "--every", "50", "--states", "20", "--draws", "4", "--stds", "0.5", "3.0"]
         + ["--eval-episodes", "1", "--out", str(tmp_path / "saturation.json")]
     )

@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import re
 import warnings
 import zipfile
 
@@ -36,10 +37,10 @@ INNER_OPTIMIZERS = ["sac", "ppo", "bptt", "mpc"]
 @pytest.mark.parametrize(
     "inner_optimizer, specific_keys", [("sac", SAC_KEYS), ("ppo", PPO_KEYS), ("bptt", BPTT_KEYS), ("mpc", MPC_KEYS)]
 )
-def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, specific_keys):
+def test_learn_predict_and_logged_keys(tiny_kwargs, tiny_inner_kwargs, tmp_path, inner_optimizer, specific_keys):
     from stable_baselines3.common.logger import configure
 
-    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(420, log_interval=1)
     obs = model.get_env().reset()
@@ -74,17 +75,18 @@ def test_learn_predict_and_logged_keys(tiny_kwargs, tmp_path, inner_optimizer, s
 
 
 @pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
-def test_every_back_end_binds_its_trust_region_by_default(tiny_kwargs, tmp_path, inner_optimizer):
-    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
+def test_every_back_end_binds_its_trust_region_by_default(tiny_kwargs, tiny_inner_kwargs, tmp_path, inner_optimizer):
+    back_end = dict(inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
+    model = make_model(tiny_kwargs, **back_end)
     assert model.kl_backtracks == 10
     model.save(tmp_path / "m")
     assert DCPU.load(tmp_path / "m").kl_backtracks == 10
-    assert make_model(tiny_kwargs, inner_optimizer=inner_optimizer, kl_backtracks=3).kl_backtracks == 3
+    assert make_model(tiny_kwargs, **back_end, kl_backtracks=3).kl_backtracks == 3
 
 
 @pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
-def test_save_load_round_trip(tiny_kwargs, tmp_path, inner_optimizer):
-    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
+def test_save_load_round_trip(tiny_kwargs, tiny_inner_kwargs, tmp_path, inner_optimizer):
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
     model.learn(150)
     obs = np.stack([model.observation_space.sample() for _ in range(20)])
     actions, _ = model.predict(obs, deterministic=True)
@@ -94,6 +96,7 @@ def test_save_load_round_trip(tiny_kwargs, tmp_path, inner_optimizer):
 
     loaded = DCPU.load(tmp_path / "dcpu", env=make_vec_env(ENV_ID, seed=1))
     np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], actions, atol=1e-6)
+    assert (loaded.model_kwargs, loaded.inner_kwargs) == (model.model_kwargs, model.inner_kwargs)
     loaded_params = loaded.get_parameters()
     assert params.keys() == loaded_params.keys()
     for name, state in params.items():
@@ -173,8 +176,8 @@ def test_same_seed_same_run(tiny_kwargs):
 
 
 @pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
-def test_eval_and_checkpoint_callbacks(tiny_kwargs, tmp_path, inner_optimizer):
-    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer)
+def test_eval_and_checkpoint_callbacks(tiny_kwargs, tiny_inner_kwargs, tmp_path, inner_optimizer):
+    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
     eval_callback = EvalCallback(
         make_vec_env(ENV_ID, seed=5),
         eval_freq=50,
@@ -219,9 +222,9 @@ def test_progress_bar_and_functional_callback(tiny_kwargs):
     "vec_env_cls, inner_optimizer",
     [(DummyVecEnv, "sac"), (SubprocVecEnv, "sac"), (DummyVecEnv, "ppo"), (DummyVecEnv, "bptt"), (DummyVecEnv, "mpc")],
 )
-def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls, inner_optimizer):
+def test_vec_env_with_two_envs(tiny_kwargs, tiny_inner_kwargs, vec_env_cls, inner_optimizer):
     env = make_vec_env(ENV_ID, n_envs=2, seed=0, vec_env_cls=vec_env_cls)
-    model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer)
+    model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
     model.learn(150)
     assert model.num_timesteps == 150
     assert model.replay_buffer.pos == 75
@@ -232,10 +235,10 @@ def test_vec_env_with_two_envs(tiny_kwargs, vec_env_cls, inner_optimizer):
 
 
 @pytest.mark.parametrize("inner_optimizer", INNER_OPTIMIZERS)
-def test_float64_observations_of_mujoco_tasks(tiny_kwargs, inner_optimizer):
+def test_float64_observations_of_mujoco_tasks(tiny_kwargs, tiny_inner_kwargs, inner_optimizer):
     env = gym.make("InvertedPendulum-v5")
     assert env.observation_space.dtype == np.float64
-    model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer)
+    model = make_model(tiny_kwargs, env=env, inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
     model.learn(100)
     assert model.termination_fn.__name__ == "inverted_pendulum_termination"
     assert model.dynamics.fitted
@@ -315,25 +318,24 @@ def test_vec_normalize_is_rejected_before_training(tiny_kwargs):
 @pytest.mark.parametrize(
     "name, value, match",
     [
-        ("ensemble_size", 0, "ensemble_size=0"),
-        ("num_elites", 9, "num_elites=9"),
+        ("model_kwargs", dict(ensemble_size=0), "model_kwargs['ensemble_size']=0"),
+        ("model_kwargs", dict(num_elites=9), "model_kwargs['num_elites']=9"),
         ("real_ratio", 1.5, "real_ratio=1.5"),
         ("rollout_length", 0, "rollout_length=0"),
         ("rollout_length", (10, 5, 1, 3), "rollout_length"),
         ("eta1", -1.0, "eta1=-1.0"),
         ("eta2", "strict", "eta2='strict'"),
-        ("model_type", "gp", "model_type='gp'"),
+        ("model_kwargs", dict(model_type="gp"), "model_kwargs['model_type']='gp'"),
         ("batch_size", 0, "batch_size=0"),
         ("rollout_batch_size", 0, "rollout_batch_size=0"),
-        ("model_holdout_ratio", 1.0, "model_holdout_ratio=1.0"),
+        ("model_kwargs", dict(holdout_ratio=1.0), "model_kwargs['holdout_ratio']=1.0"),
         ("termination_fn", "hopper", "termination_fn='hopper'"),
         ("exploration", "ofu-ish", "exploration='ofu-ish'"),
         ("inner_optimizer", "trpo", "inner_optimizer='trpo'"),
-        ("ppo_clip_range", 0.0, "ppo_clip_range=0.0"),
     ],
 )
 def test_invalid_hyperparameters_raise_value_error(tiny_kwargs, name, value, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=re.escape(match)):
         make_model(tiny_kwargs, **{name: value})
 
 
@@ -346,9 +348,8 @@ def test_invalid_hyperparameters_raise_value_error(tiny_kwargs, name, value, mat
     ],
 )
 def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rollout_length, calibrate):
-    model = make_model(
-        tiny_kwargs, eta1=eta1, eta2=eta2, model_type=model_type, rollout_length=rollout_length, calibrate=calibrate
-    )
+    model_kwargs = {**tiny_kwargs.pop("model_kwargs"), "model_type": model_type, "calibrate": calibrate}
+    model = make_model(tiny_kwargs, eta1=eta1, eta2=eta2, model_kwargs=model_kwargs, rollout_length=rollout_length)
     model.learn(125)
     model.save(tmp_path / "m")
     loaded = DCPU.load(tmp_path / "m")
@@ -374,13 +375,20 @@ def test_options_run_and_save(tiny_kwargs, tmp_path, eta1, eta2, model_type, rol
         (dict(conservative_update=False, eta2="adaptive"), "eta2='adaptive' has no effect with conservative_update=False"),
         (dict(exploration="ofu", inner_optimizer="bptt"), "exploration='ofu' needs a learner"),
         (dict(exploration="ofu", inner_optimizer="mpc"), "inner_optimizer='mpc' does not"),
-        (dict(inner_optimizer="mpc", mpc_elites=200), "mpc_elites=200 is invalid"),
-        (dict(inner_optimizer="mpc", mpc_search_space="weights"), "mpc_search_space='weights' is invalid"),
-        (dict(inner_optimizer="mpc", mpc_init_std=0.0), "mpc_init_std=0.0 is invalid: it must be None or > 0"),
+        (dict(inner_optimizer="ppo", inner_kwargs=dict(clip_range=0.0)), "inner_kwargs['clip_range']=0.0 is invalid"),
+        (dict(inner_optimizer="mpc", inner_kwargs=dict(elites=200)), "inner_kwargs['elites']=200 is invalid"),
+        (
+            dict(inner_optimizer="mpc", inner_kwargs=dict(search_space="weights")),
+            "inner_kwargs['search_space']='weights' is invalid",
+        ),
+        (
+            dict(inner_optimizer="mpc", inner_kwargs=dict(init_std=0.0)),
+            "inner_kwargs['init_std']=0.0 is invalid: it must be None or > 0",
+        ),
     ],
 )
 def test_combinations_that_make_no_sense_are_rejected(tiny_kwargs, kwargs, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=re.escape(match)):
         make_model(tiny_kwargs, **kwargs)
 
 
@@ -404,10 +412,13 @@ UPDATE_STRUCTURES = [
         if not (case[0].get("exploration") == "ofu" and inner in ("bptt", "mpc"))
     ],
 )
-def test_exploration_modes_and_ablations(tiny_kwargs, tmp_path, inner_optimizer, kwargs, prefixes, eta1, eta2):
+def test_exploration_modes_and_ablations(
+    tiny_kwargs, tiny_inner_kwargs, tmp_path, inner_optimizer, kwargs, prefixes, eta1, eta2
+):
     from stable_baselines3.common.logger import configure
 
-    model = make_model(tiny_kwargs, inner_optimizer=inner_optimizer, rollout_length=3, **kwargs)
+    back_end = dict(inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
+    model = make_model(tiny_kwargs, **back_end, rollout_length=3, **kwargs)
     assert (model.eta1, model.eta2) == (eta1, eta2)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(420, log_interval=1)

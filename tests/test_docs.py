@@ -28,4 +28,4 @@ def test_relative_links_lead_to_files():
 def test_the_sphinx_site_builds_with_warnings_as_errors(tmp_path):
     assert build_main(["-W", "-q", "-b", "html", str(ROOT / "docs"), str(tmp_path)]) == 0
     api = (tmp_path / "api.html").read_text()
-    assert "model_fit_steps" in api and "resume" in api  # autodoc read the docstrings
+    assert "act_with_planner" in api and "resume" in api  # autodoc read the docstrings

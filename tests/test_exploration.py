@@ -73,7 +73,8 @@ def test_calibration_scales_a_members_deviation_in_step_members_as_in_step():
 
 
 def test_psrl_draws_one_member_per_episode_and_learns_from_its_data_alone(tiny_kwargs):
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, exploration="psrl", **{**tiny_kwargs, "ensemble_size": 5})
+    tiny_kwargs["model_kwargs"]["ensemble_size"] = 5
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, exploration="psrl", **tiny_kwargs)
     draws = []
     original = model._psrl_draw
 

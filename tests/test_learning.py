@@ -95,12 +95,7 @@ def test_mpc_back_end_learns_pendulum(random_return, search_space):
         "Pendulum-v1",
         seed=0,
         inner_optimizer="mpc",
-        mpc_population=32,
-        mpc_elites=4,
-        mpc_iterations=2,
-        mpc_horizon=10,
-        mpc_plan_states=16,
-        mpc_search_space=search_space,
+        inner_kwargs=dict(population=32, elites=4, iterations=2, horizon=10, plan_states=16, search_space=search_space),
     )
     model.learn(500)
     eval_env = Monitor(gym.make("Pendulum-v1"))

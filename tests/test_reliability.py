@@ -45,8 +45,8 @@ def test_kill_and_resume_loses_nothing(tmp_path):
                     time.sleep(0.01)
                     return True
 
-            kwargs = dict(learning_starts=50, train_freq=25, gradient_steps=5, batch_size=32, ensemble_size=3,
-                          model_hidden_sizes=(32, 32), model_max_epochs=5, rollout_batch_size=32,
+            kwargs = dict(learning_starts=50, train_freq=25, gradient_steps=5, batch_size=32,
+                          model_kwargs=dict(ensemble_size=3, hidden_sizes=(32, 32), max_epochs=5), rollout_batch_size=32,
                           policy_kwargs=dict(net_arch=[32, 32]))
             model = DCPU("MlpPolicy", "{ENV_ID}", seed=0, **kwargs)
             checkpoints = CheckpointCallback(save_freq=100, save_path=r"{tmp_path / "ckpt"}", save_replay_buffer=True)
@@ -322,8 +322,9 @@ def test_a_policy_that_never_updates_is_caught_whatever_the_model_fit_does(tiny_
 
 
 @pytest.mark.parametrize("inner_optimizer, frozen_net", [("sac", "critic"), ("sac", "critic_q"), ("bptt", "value")])
-def test_ctrl_c_while_a_network_is_frozen_restores_it(tiny_kwargs, inner_optimizer, frozen_net):
-    model = DCPU("MlpPolicy", ENV_ID, seed=0, inner_optimizer=inner_optimizer, **tiny_kwargs)
+def test_ctrl_c_while_a_network_is_frozen_restores_it(tiny_kwargs, tiny_inner_kwargs, inner_optimizer, frozen_net):
+    back_end = dict(inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer])
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **back_end, **tiny_kwargs)
     net = getattr(model.policy, frozen_net)
     forward = net.forward
 
@@ -342,7 +343,8 @@ def test_ctrl_c_while_a_network_is_frozen_restores_it(tiny_kwargs, inner_optimiz
 
 def test_set_parameters_with_a_mismatched_file_changes_nothing(tiny_kwargs, tmp_path):
     model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
-    other = DCPU("MlpPolicy", ENV_ID, seed=1, **{**tiny_kwargs, "model_hidden_sizes": (16,)})
+    other_model = {**tiny_kwargs["model_kwargs"], "hidden_sizes": (16,)}
+    other = DCPU("MlpPolicy", ENV_ID, seed=1, **{**tiny_kwargs, "model_kwargs": other_model})
     other.save(tmp_path / "other")  # its policy fits this model, its dynamics model does not
     before = {
         name: {k: v.clone() for k, v in state.items() if isinstance(v, th.Tensor)}
@@ -358,7 +360,8 @@ def test_set_parameters_with_a_mismatched_file_changes_nothing(tiny_kwargs, tmp_
 
 def test_parameters_are_float_state_and_the_integer_state_round_trips(tiny_kwargs, tmp_path):
     """SB3's test_save_load randomizes every tensor of get_parameters() but the optimizers'."""
-    model = DCPU("MlpPolicy", ENV_ID, seed=0, **{**tiny_kwargs, "ensemble_size": 5, "num_elites": 2})
+    tiny_kwargs["model_kwargs"].update(ensemble_size=5, num_elites=2)
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
     model.learn(100)
     for name, state in model.get_parameters().items():
         if "optim" not in name:
@@ -371,7 +374,8 @@ def test_parameters_are_float_state_and_the_integer_state_round_trips(tiny_kwarg
 
 def test_a_zip_with_the_integer_state_in_the_ensemble_state_dict_loads(tiny_kwargs, tmp_path):
     """Zips of sb3-dcpu 0.1.0 kept elite_indices and fitted in dynamics.pth."""
-    model = DCPU("MlpPolicy", ENV_ID, seed=0, **{**tiny_kwargs, "ensemble_size": 5, "num_elites": 2})
+    tiny_kwargs["model_kwargs"].update(ensemble_size=5, num_elites=2)
+    model = DCPU("MlpPolicy", ENV_ID, seed=0, **tiny_kwargs)
     model.learn(100)
     model.save(tmp_path / "new")
     with zipfile.ZipFile(tmp_path / "new.zip") as new, zipfile.ZipFile(tmp_path / "old.zip", "w") as old:

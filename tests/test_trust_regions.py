@@ -241,11 +241,11 @@ def test_line_search_leaves_an_unconstrained_update_alone(tiny_kwargs):
 
 
 @pytest.mark.parametrize("inner_optimizer", ["sac", "bptt"])
-def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs, inner_optimizer):
+def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs, tiny_inner_kwargs, inner_optimizer):
     from benchmarks.trust_region import record_handed_on
     from sb3_dcpu import DCPU
 
-    kwargs = {**tiny_kwargs, "gradient_steps": 20}
+    kwargs = {**tiny_kwargs, "gradient_steps": 20, "inner_kwargs": tiny_inner_kwargs[inner_optimizer]}
     model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer=inner_optimizer, eta1=0.005, eta2=0.005, **kwargs)
     records = record_handed_on(model)
     model.learn(400)

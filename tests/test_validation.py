@@ -9,18 +9,18 @@ import pytest
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.config import RULES, Unsupported
+from sb3_dcpu.config import INNER_DEFAULTS, INNER_RULES, MODEL_DEFAULTS, MODEL_RULES, RULES, Unsupported
 
 ENV_ID = "Pendulum-v1"
 INF, NAN = math.inf, math.nan
 
-# Values of a zip's data member that DCPU.load took, or failed on deep inside.
+# Values of a zip's data member that DCPU.load took, or failed on deep inside (model_kwargs: its entries).
 FOUND_IN_ZIPS = [
-    ("ensemble_size", -3),
-    ("ensemble_size", 2.5),
-    ("model_hidden_sizes", [-5, 0]),
+    ("model_kwargs", {"ensemble_size": -3}),
+    ("model_kwargs", {"ensemble_size": 2.5}),
+    ("model_kwargs", {"hidden_sizes": [-5, 0]}),
     ("rollout_length", -4),
-    ("num_elites", 99),
+    ("model_kwargs", {"num_elites": 99}),
     ("real_ratio", 7),
     ("batch_size", 0),
     ("gamma", -1),
@@ -33,8 +33,6 @@ BAD_VALUES = [
     ("ent_coef", NAN),
     ("target_entropy", NAN),
     ("dual_learning_rate", INF),
-    ("model_learning_rate", INF),
-    ("model_weight_decay", INF),
     ("eta2_alpha", INF),
     ("ent_coef", -1),
     ("ent_coef", "auto_-1"),
@@ -42,8 +40,7 @@ BAD_VALUES = [
     ("train_freq", 0),
     ("local_update", "no"),
     ("real_ratio", "0.5"),
-    ("ensemble_size", True),
-    *FOUND_IN_ZIPS,
+    *[(name, value) for name, value in FOUND_IN_ZIPS if name != "model_kwargs"],
     ("policy", "CnnPolicy"),
     ("policy", dict),
     ("env", 3),
@@ -96,24 +93,8 @@ BAD_VALUES = [
     ("dual_learning_rate", -1e-3),
     ("kl_backtracks", -1),
     ("kl_backtracks", 2.0),
-    ("ensemble_size", 0),
-    ("num_elites", 0),
-    ("num_elites", 2.0),
-    ("model_hidden_sizes", 200),
-    ("model_hidden_sizes", (200, 0)),
-    ("model_type", "gp"),
-    ("model_learning_rate", 0.0),
-    ("model_weight_decay", -1e-4),
-    ("model_batch_size", 0),
-    ("model_max_epochs", 0),
-    ("model_max_epochs", 2.5),
-    ("model_fit_steps", 0),
-    ("model_fit_steps", True),
-    ("model_patience", 0),
-    ("model_holdout_ratio", 1.0),
-    ("model_holdout_ratio", -0.1),
-    ("model_bootstrap", "True"),
-    ("calibrate", 0),
+    ("model_kwargs", [("hidden_sizes", (32,))]),
+    ("model_kwargs", "hidden_sizes=(32,)"),
     ("model_train_freq", 0),
     ("rollout_batch_size", 0),
     ("rollout_length", (10, 5, 1, 3)),
@@ -122,24 +103,8 @@ BAD_VALUES = [
     ("model_buffer_iterations", 0),
     ("real_ratio", -0.1),
     ("real_ratio", NAN),
-    ("ppo_clip_range", 0.0),
-    ("ppo_clip_range", 1.0),
-    ("ppo_gae_lambda", 1.5),
-    ("ppo_ent_coef", -0.01),
-    ("ppo_vf_coef", INF),
-    ("ppo_max_grad_norm", 0.0),
-    ("bptt_horizon", 0),
-    ("bptt_max_grad_norm", -1.0),
-    ("mpc_horizon", 0),
-    ("mpc_population", 0),
-    ("mpc_elites", 0),
-    ("mpc_elites", 200),
-    ("mpc_iterations", 0),
-    ("mpc_init_std", 0.0),
-    ("mpc_init_std", INF),
-    ("mpc_search_space", "weights"),
-    ("mpc_plan_states", 0),
-    ("mpc_act_with_planner", "no"),
+    ("inner_kwargs", {"horizon"}),
+    ("inner_kwargs", "horizon=3"),
     ("max_divergences", 0),
     ("max_divergences", INF),
     ("reward_fn", "pendulum"),
@@ -158,13 +123,65 @@ BAD_VALUES = [
 ]
 
 
-def test_every_parameter_has_a_rule_and_a_bad_value():
+# (entry, bad value) of model_kwargs: at least one per entry.
+BAD_MODEL_ENTRIES = [
+    ("ensemble_size", True),
+    ("ensemble_size", 0),
+    *[(key, value) for name, entries in FOUND_IN_ZIPS if name == "model_kwargs" for key, value in entries.items()],
+    ("num_elites", 0),
+    ("num_elites", 2.0),
+    ("hidden_sizes", 200),
+    ("hidden_sizes", (200, 0)),
+    ("model_type", "gp"),
+    ("learning_rate", INF),
+    ("learning_rate", 0.0),
+    ("weight_decay", INF),
+    ("weight_decay", -1e-4),
+    ("batch_size", 0),
+    ("max_epochs", 0),
+    ("max_epochs", 2.5),
+    ("fit_steps", 0),
+    ("fit_steps", True),
+    ("patience", 0),
+    ("holdout_ratio", 1.0),
+    ("holdout_ratio", -0.1),
+    ("bootstrap", "True"),
+    ("calibrate", 0),
+]
+# (back end, entry, bad value) of inner_kwargs: at least one per entry of each back end.
+BAD_INNER_ENTRIES = [
+    ("ppo", "clip_range", 0.0),
+    ("ppo", "clip_range", 1.0),
+    ("ppo", "gae_lambda", 1.5),
+    ("ppo", "ent_coef", -0.01),
+    ("ppo", "vf_coef", INF),
+    ("ppo", "max_grad_norm", 0.0),
+    ("bptt", "horizon", 0),
+    ("bptt", "max_grad_norm", -1.0),
+    ("mpc", "horizon", 0),
+    ("mpc", "population", 0),
+    ("mpc", "elites", 0),
+    ("mpc", "elites", 200),
+    ("mpc", "iterations", 0),
+    ("mpc", "init_std", 0.0),
+    ("mpc", "init_std", INF),
+    ("mpc", "search_space", "weights"),
+    ("mpc", "plan_states", 0),
+    ("mpc", "act_with_planner", "no"),
+]
+
+
+def test_every_parameter_and_entry_has_a_rule_and_a_bad_value():
     import inspect
 
     parameters = set(inspect.signature(DCPU.__init__).parameters) - {"self"}
     assert parameters == set(RULES)
     assert set(RULES) == {name for name, _ in BAD_VALUES}
-    assert len(BAD_VALUES) >= 102
+    assert set(MODEL_RULES) == set(MODEL_DEFAULTS) == {key for key, _ in BAD_MODEL_ENTRIES}
+    assert set(INNER_RULES) == set(INNER_DEFAULTS)
+    for back_end, rules in INNER_RULES.items():
+        assert set(rules) == set(INNER_DEFAULTS[back_end]) == {key for end, key, _ in BAD_INNER_ENTRIES if end == back_end}
+    assert len(BAD_VALUES) + len(BAD_MODEL_ENTRIES) + len(BAD_INNER_ENTRIES) >= 135
 
 
 @pytest.mark.parametrize("name, value", BAD_VALUES)
@@ -174,6 +191,18 @@ def test_a_bad_value_is_a_value_error_before_any_work(name, value):
     with pytest.raises(ValueError, match="is invalid: it must be") as error:
         DCPU(**params)
     assert str(error.value).startswith(f"{name}={value!r} is invalid")
+
+
+@pytest.mark.parametrize(
+    "inner_optimizer, parameter, key, value",
+    [("sac", "model_kwargs", key, value) for key, value in BAD_MODEL_ENTRIES]
+    + [(back_end, "inner_kwargs", key, value) for back_end, key, value in BAD_INNER_ENTRIES],
+)
+def test_a_bad_entry_is_a_value_error_naming_the_entry_before_any_work(inner_optimizer, parameter, key, value):
+    params = {"policy": "MlpPolicy", "env": "NoSuchEnv-v0", "inner_optimizer": inner_optimizer, parameter: {key: value}}
+    with pytest.raises(ValueError, match="is invalid: it must be") as error:
+        DCPU(**params)
+    assert str(error.value).startswith(f"{parameter}[{key!r}]={value!r} is invalid")
 
 
 @pytest.mark.parametrize(
@@ -226,7 +255,8 @@ def test_load_validates_the_stored_hyperparameters_before_building_networks(save
     edited = saved_model.with_name("edited.zip")
 
     def edit(data: bytes) -> bytes:
-        return json.dumps({**json.loads(data), name: value}).encode()
+        stored = json.loads(data)
+        return json.dumps({**stored, name: {**stored[name], **value} if isinstance(value, dict) else value}).encode()
 
     _rewrite_member(saved_model, edited, "data", edit)
 
@@ -234,8 +264,11 @@ def test_load_validates_the_stored_hyperparameters_before_building_networks(save
         raise AssertionError("networks built before the hyperparameters were checked")
 
     monkeypatch.setattr(DCPU, "_setup_model", no_networks)
-    with pytest.raises(ValueError, match=f"{name}="):
+    (key, entry), *_ = value.items() if isinstance(value, dict) else [(None, value)]
+    with pytest.raises(ValueError) as error:
         DCPU.load(edited)
+    named = f"{name}={value!r}" if key is None else f"{name}[{key!r}]={entry!r}"
+    assert str(error.value).startswith(f"{named} is invalid")
 
 
 @pytest.mark.parametrize("member, match", [("policy.pth", "'policy.pth' is truncated"), ("data", "'data' member")])

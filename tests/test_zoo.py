@@ -19,8 +19,7 @@ TINY = [
     "learning_starts:100",
     "train_freq:50",
     "gradient_steps:5",
-    "model_hidden_sizes:(32,32)",
-    "model_max_epochs:20",
+    "model_kwargs:dict(hidden_sizes=(32,32),max_epochs=20)",
     "rollout_batch_size:32",
     "policy_kwargs:dict(net_arch=[32,32])",
 ]
@@ -55,7 +54,8 @@ def test_train_writes_the_zoo_outputs(trained):
     config = yaml.unsafe_load((run / "Pendulum-v1" / "config.yml").read_text())  # rl_zoo3 writes an OrderedDict
     saved = dict(config)
     # The defaults of zoo_hyperparams/dcpu.yml were read (no -conf given), -params on top.
-    assert saved["eta1"] == 0.1 and saved["ensemble_size"] == 5 and saved["learning_starts"] == 100
+    assert saved["eta1"] == 0.1 and saved["learning_starts"] == 100
+    assert saved["model_kwargs"] == {"hidden_sizes": (32, 32), "max_epochs": 20}  # -params replaces the entry's dict
 
 
 @pytest.mark.parametrize("which", [[], ["--load-best"], ["--load-checkpoint", "150"]])

@@ -25,7 +25,15 @@ def test_zoo_entry_builds_a_model(env_id):
     env = gym.make(env_id, **entry.get("env_kwargs", {}))
     model = DCPU(entry["policy"], env, **kwargs)
     for key, value in kwargs.items():
-        expected = tuple(value) if isinstance(value, list) else value
-        assert getattr(model, key) == expected, key
+        if key in ("model_kwargs", "inner_kwargs"):  # the entries given, the others at their defaults
+            stored = getattr(model, key)
+            assert {entry: stored[entry] for entry in value} == {e: _as_stored(v) for e, v in value.items()}, key
+        else:
+            assert getattr(model, key) == _as_stored(value), key
     if "env_kwargs" in entry:
         assert env.spec.max_episode_steps == entry["env_kwargs"]["max_episode_steps"]
+
+
+def _as_stored(value):
+    """A YAML value as the model stores it: a sequence as a tuple."""
+    return tuple(value) if isinstance(value, list) else value

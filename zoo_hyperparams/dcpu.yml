@@ -2,7 +2,8 @@
 # `python -m sb3_dcpu.train --algo dcpu --env ENV` reads this file unless -conf names another.
 # Keys other than the zoo's own (n_timesteps, policy, normalize, env_kwargs, ...) are passed to
 # DCPU's constructor as they are; eta1/eta2 also take "lin_<start>_<end>" schedules and
-# rollout_length MBPO's [start_step, end_step, min_length, max_length] schedule.
+# rollout_length MBPO's [start_step, end_step, min_length, max_length] schedule. The dynamics
+# ensemble's settings are entries of model_kwargs, the back end's of inner_kwargs.
 #
 # Shared by every entry unless it says otherwise: the paper's Table 1 and Appendix E
 # (eta1 = eta2 = 0.1, an ensemble of 5 deterministic members of five 200-unit Swish layers,
@@ -13,11 +14,12 @@ Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[64, 64])"
-  model_hidden_sizes: [128, 128, 128]
+  model_kwargs:
+    hidden_sizes: [128, 128, 128]
+    ensemble_size: 5
   learning_rate: 1.0e-3
   eta1: 0.1
   eta2: 0.1
-  ensemble_size: 5
 
 # MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
@@ -28,11 +30,12 @@ InvertedPendulum-v5:
   n_timesteps: 20000
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[64, 64])"
-  model_hidden_sizes: [128, 128, 128]
+  model_kwargs:
+    hidden_sizes: [128, 128, 128]
+    ensemble_size: 5
   normalize: false
   learning_starts: 1000
   learning_rate: 1.0e-3
-  ensemble_size: 5
   model_train_freq: 250
   rollout_length: 1
 
@@ -45,7 +48,8 @@ Pusher-v5:
     max_episode_steps: 150
   learning_starts: 5000
   learning_rate: 1.0e-3
-  ensemble_size: 5
+  model_kwargs:
+    ensemble_size: 5
   model_train_freq: 250
   rollout_length: 1
 
@@ -55,7 +59,8 @@ HalfCheetah-v5:
   normalize: false
   learning_starts: 5000
   learning_rate: 1.0e-3
-  ensemble_size: 5
+  model_kwargs:
+    ensemble_size: 5
   model_train_freq: 250
   rollout_length: 1
 
@@ -66,7 +71,8 @@ Hopper-v5:
   normalize: false
   learning_starts: 5000
   learning_rate: 1.0e-3
-  ensemble_size: 5
+  model_kwargs:
+    ensemble_size: 5
   model_train_freq: 250
   rollout_length: [20000, 100000, 1, 15]
 
@@ -76,6 +82,7 @@ Walker2d-v5:
   normalize: false
   learning_starts: 5000
   learning_rate: 1.0e-3
-  ensemble_size: 5
+  model_kwargs:
+    ensemble_size: 5
   model_train_freq: 250
   rollout_length: 1

@@ -1,6 +1,7 @@
 """The BPTT inner optimizer: policy gradients back-propagated through the learned model."""
 
 from collections.abc import Callable
+from typing import Any
 
 import torch as th
 from stable_baselines3.common.logger import Logger
@@ -14,6 +15,9 @@ from sb3_dcpu.inner.base import EntropyRegularized, Improvement, Procedure
 from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.rollouts import ModelStepper
 from sb3_dcpu.trust_regions import TrustRegion
+
+# The ``inner_kwargs`` of ``inner_optimizer="bptt"``, ConstrainedBPTT's keyword arguments below, and their defaults.
+BPTT_DEFAULTS: dict[str, Any] = {"horizon": 5, "max_grad_norm": 1.0}
 
 
 class ConstrainedBPTT(EntropyRegularized):

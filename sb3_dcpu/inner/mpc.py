@@ -1,5 +1,7 @@
 """The MPC inner optimizer: the policy distilled from the planner's actions inside a KL trust region."""
 
+from typing import Any
+
 import torch as th
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.sac.policies import Actor
@@ -10,6 +12,19 @@ from sb3_dcpu.inner.base import Improvement, InnerOptimizer, Procedure
 from sb3_dcpu.inner.planning import ModelPredictiveControl, Plan
 from sb3_dcpu.trust_regions import TrustRegion
 
+# The ``inner_kwargs`` of ``inner_optimizer="mpc"`` and their defaults: the planner's (ModelPredictiveControl's
+# keyword arguments; ``init_std=None`` is DEFAULT_INIT_STD of the search space), the distillation's plan_states,
+# and whether DCPU's real env steps come from the planner.
+MPC_DEFAULTS: dict[str, Any] = {
+    "horizon": 15,
+    "population": 100,
+    "elites": 10,
+    "iterations": 3,
+    "init_std": None,
+    "search_space": "actions",
+    "plan_states": 32,
+    "act_with_planner": True,
+}
 # Planned actions on the bounds would have an infinite pre-tanh value.
 _TANH_BOUND = 1.0 - 1e-4
 

@@ -1,5 +1,7 @@
 """The PPO inner optimizer: on-policy updates from imagined trajectories inside a KL trust region."""
 
+from typing import Any
+
 import torch as th
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.sac.policies import Actor
@@ -12,6 +14,9 @@ from sb3_dcpu.inner.base import Improvement, InnerOptimizer, Procedure
 from sb3_dcpu.policies import ValueNetwork
 from sb3_dcpu.rollouts import Trajectories, imagined_trajectories
 from sb3_dcpu.trust_regions import TrustRegion
+
+# The ``inner_kwargs`` of ``inner_optimizer="ppo"``, ConstrainedPPO's keyword arguments below, and their defaults.
+PPO_DEFAULTS: dict[str, Any] = {"clip_range": 0.2, "gae_lambda": 0.95, "ent_coef": 0.0, "vf_coef": 0.5, "max_grad_norm": 0.5}
 
 
 class ConstrainedPPO(InnerOptimizer):

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sb3_dcpu.configuration import reject_renamed
 from sb3_dcpu.dcpu import DCPU
 
 ALGO_NAME = "dcpu"
@@ -40,7 +41,9 @@ def algorithm_kwargs(entry: dict[str, Any]) -> dict[str, Any]:
     entry without the zoo's own keys, with a ``policy_kwargs`` string evaluated as rl_zoo3 does.
 
     :param entry: One environment's entry of a zoo YAML file.
+    :raises ValueError: For a setting under its old flat name (``model_hidden_sizes``), naming its new spelling.
     """
+    reject_renamed(entry, "the zoo entry")
     kwargs = {key: value for key, value in entry.items() if key not in ZOO_ONLY_KEYS}
     if isinstance(kwargs.get("policy_kwargs"), str):  # the zoo writes them as Python source
         kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], {"dict": dict})  # noqa: S307 (a trusted YAML file)
