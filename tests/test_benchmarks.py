@@ -10,6 +10,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import pytest
+import yaml
 
 from benchmarks import common, fingerprint, iteration_profile, memory, micro, report, sample_efficiency, saturation
 from benchmarks.algos import AlgoSpec, hyperparameters
@@ -17,7 +18,9 @@ from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
 from sb3_dcpu import DCPU
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-TINY_DCPU = "learning_starts=50,gradient_steps=2,batch_size=16,ensemble_size=2,model_max_epochs=2,rollout_batch_size=16"
+TINY_DCPU = (
+    "learning_starts=50,gradient_steps=2,batch_size=16,model_kwargs={'ensemble_size':2,'max_epochs':2},rollout_batch_size=16"
+)
 
 
 def test_spec_parsing() -> None:
@@ -37,6 +40,8 @@ def test_spec_parsing() -> None:
     for variant in ("greedy", "local-only"):  # equal compute: twice DCPU's updates and rollouts per procedure
         _, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
         assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (200, 2000)
+    _, kwargs, _ = hyperparameters(AlgoSpec.parse("dcpu:model_kwargs={'max_epochs':50}"), "Pendulum-v1", 1000)
+    assert kwargs["model_kwargs"] == {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "max_epochs": 50}  # entry by entry
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
     assert "gradient_steps" not in kwargs  # two procedures, as DCPU
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo"), "Pendulum-v1", 1000)
@@ -112,12 +117,12 @@ def test_sample_efficiency_writes_results_the_report_reads(
     # --append replaces a (label, seed) pair and keeps the others; this time the options are an
     # experiment file, with the seeds, the output folder and the workers given beside it.
     config = tmp_path / "tiny.yml"
-    config.write_text(
-        "env: Pendulum-v1\n"
-        f"algos: ['sac:learning_starts=50,batch_size=16', 'dcpu:{TINY_DCPU}']\n"
-        "seeds: [7]\nsteps: 100\neval_freq: 50\neval_episodes: 1\nthreshold: -1e9\nexperiment: tiny\nthreads: 1\n"
-        "append: true\n"
-    )
+    options = dict(
+        env="Pendulum-v1",
+        algos=["sac:learning_starts=50,batch_size=16", f"dcpu:{TINY_DCPU}"],
+        seeds=[7], steps=100, eval_freq=50, eval_episodes=1, threshold=-1e9, experiment="tiny", threads=1, append=True,
+    )  # fmt: skip
+    config.write_text(yaml.safe_dump(options))
     sample_efficiency.main(["--config", str(config), "--seeds", "1", "--out-dir", str(tmp_path), "--workers", str(workers)])
     appended = json.loads((tmp_path / "tiny.json").read_text())
     assert len(appended["runs"]) == 4 and len(appended["invocations"]) == 2
@@ -256,7 +261,10 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
     assert profile["top_ops"]
 
     saturation.main(
-        ["--algo", f"dcpu:inner_optimizer='mpc',mpc_search_space='parameters',mpc_population=8,mpc_elites=2,{TINY_DCPU}"]
+        [
+            "--algo",
+            f"dcpu:inner_optimizer='mpc',inner_kwargs={{'search_space':'parameters','population':8,'elites':2}},{TINY_DCPU}",
+        ]
         + ["--steps", "100", "--every", "50", "--states", "20", "--draws", "4", "--stds", "0.5", "3.0"]
         + ["--eval-episodes", "1", "--out", str(tmp_path / "saturation.json")]
     )

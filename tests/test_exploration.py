@@ -36,7 +36,8 @@ def test_confidence_width_is_the_largest_distance_between_two_elites():
 
 
 def test_psrl_draws_one_member_per_episode_and_learns_from_its_data_alone(tiny_kwargs):
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, exploration="psrl", **{**tiny_kwargs, "ensemble_size": 5})
+    tiny_kwargs["model_kwargs"]["ensemble_size"] = 5
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, exploration="psrl", **tiny_kwargs)
     draws = []
     original = model._psrl_draw
 

@@ -4,7 +4,7 @@ env: Pendulum-v1
 algos:
   - "sac:steps=5000"
   - "dcpu:policy_kwargs={'net_arch':[64,64]}"
-  - "dcpu:policy_kwargs={'net_arch':[64,64]},model_max_epochs=50"
+  - "dcpu:model_kwargs={'max_epochs':50},policy_kwargs={'net_arch':[64,64]}"
 steps: 2000
 seeds: [0, 1, 2]
 eval_freq: 250
