@@ -247,6 +247,7 @@ MODEL_DEFAULTS: dict[str, Any] = {
     "holdout_ratio": 0.1,
     "bootstrap": True,
     "calibrate": False,
+    "background": False,
 }
 MODEL_RULES: dict[str, Rule] = {
     "ensemble_size": int_at_least(1),
@@ -262,6 +263,7 @@ MODEL_RULES: dict[str, Rule] = {
     "holdout_ratio": finite_in(0.0, 1.0, high_open=True),
     "bootstrap": BOOL,
     "calibrate": BOOL,
+    "background": either(BOOL, one_of("auto")),
 }
 # Each back end's settings (inner_kwargs), with their defaults. SAC has none of its own: real_ratio
 # and the model buffer's size are DCPU's parameters (model_buffer_iterations, rollout_*).

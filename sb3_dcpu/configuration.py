@@ -9,6 +9,7 @@ Also the old flat names of the settings now in ``model_kwargs`` and ``inner_kwar
 ``load`` keyword that uses them is refused with the new spelling (:func:`reject_renamed`).
 """
 
+import os
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
@@ -182,12 +183,21 @@ def configure(params: Mapping[str, Any], env_name: str | None, action_space: spa
     if not isinstance(settings["rollout_length"], int):
         settings["rollout_length"] = tuple(settings["rollout_length"])
     model = with_defaults("model_kwargs", settings["model_kwargs"], inner_optimizer)
+    if model["background"] == "auto":
+        model["background"] = available_cores() >= 2
     settings["model_kwargs"] = {**model, "hidden_sizes": tuple(model["hidden_sizes"])}
     inner = with_defaults("inner_kwargs", settings["inner_kwargs"], inner_optimizer)
     if inner_optimizer == "mpc" and inner["init_std"] is None:
         inner["init_std"] = DEFAULT_INIT_STD[inner["search_space"]]
     settings["inner_kwargs"] = inner
     return settings
+
+
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity where the OS tells it)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def _check_ablations(exploration: str, local_update: bool, conservative_update: bool) -> None:

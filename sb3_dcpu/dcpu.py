@@ -25,11 +25,12 @@ from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
 from sb3_dcpu.config import Unsupported, validate_hyperparameters
 from sb3_dcpu.configuration import RENAMED, SETTINGS, configure, from_flat_names, reject_renamed, runs_updates
+from sb3_dcpu.dynamics.background import BackgroundFit
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.model_env import ModelEnv
 from sb3_dcpu.dynamics.reward import RewardFn
 from sb3_dcpu.dynamics.termination import TerminationFn
-from sb3_dcpu.dynamics.trainer import ModelTrainer
+from sb3_dcpu.dynamics.trainer import FitStats, ModelTrainer
 from sb3_dcpu.envs.finite import VecCheckFinite
 from sb3_dcpu.guards import Snapshot
 from sb3_dcpu.inner.base import InnerOptimizer, Procedure
@@ -250,6 +251,10 @@ class DCPU(OffPolicyAlgorithm):
         - ``calibrate`` (``False``): recalibrate the predictive std on the holdout after each fit
           (Kuleshov et al. 2018, a per-output temperature that scales each member's deviation from
           the ensemble mean in rollouts and the disagreement omega).
+        - ``background`` (``False``): fit in a worker thread while the policy procedures run, on a
+          second core; each refit then puts in the fit started at the previous one (the model is
+          one refit behind) and starts the next. A seed still gives one run. ``"auto"``: when the
+          process may run on two cores or more.
     :param model_train_freq: Real steps between two fits of the ensemble.
     :param rollout_batch_size: Model rollouts started per procedure and iteration.
     :param rollout_length: Model rollout length: an int, or MBPO's linear schedule
@@ -471,6 +476,7 @@ class DCPU(OffPolicyAlgorithm):
             bootstrap=model["bootstrap"],
             calibrate=model["calibrate"],
         )
+        self._background_fit = BackgroundFit()
 
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
@@ -560,6 +566,7 @@ class DCPU(OffPolicyAlgorithm):
             "critic_target",
             "dynamics",
             "model_trainer",
+            "_background_fit",
             "local_trust_region",
             "conservative_trust_region",
             "local_learner",
@@ -770,6 +777,7 @@ class DCPU(OffPolicyAlgorithm):
             raise
         for name, value in legacy.items():
             getattr(self.dynamics, name).copy_(value)
+        self._background_fit.reset()  # a fit running on the old weights would overwrite the loaded ones
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """SB3's ``save_replay_buffer``, written to a temporary file and renamed into place (atomic)."""
@@ -826,13 +834,25 @@ class DCPU(OffPolicyAlgorithm):
         if hasattr(self, "_logger"):  # a loaded model planning in predict() has none before learn()
             self.logger.record(f"time/{part}_s", seconds)
 
-    def _fit_dynamics(self) -> None:
+    def _fit_dynamics(self, background: bool = False) -> None:
+        """
+        Refit the ensemble on all real data, or with ``background``, collect the fit started at
+        the previous refit (one refit behind) and start the next one in the worker thread.
+        """
         with self._timed("model_fit"):
+            stats = self._background_fit.collect(self.model_trainer) if background else None
             transitions = self._real_transitions()
             # Held out by their places in the replay buffer: the same transitions at every fit.
             holdout = self.model_trainer.indexed_holdout(len(transitions[0]), self.device)
-            stats = self.model_trainer.fit(*transitions, holdout=holdout)
+            if background:
+                self._background_fit.submit(self.model_trainer, *transitions, holdout=holdout)
+            else:
+                stats = self.model_trainer.fit(*transitions, holdout=holdout)
         self._last_model_fit_step = self.num_timesteps
+        if stats is not None:
+            self._log_fit(stats)
+
+    def _log_fit(self, stats: FitStats) -> None:
         self._record_divergence("the dynamics model fit", stats.diverged)
         self.logger.record("model/dropped_nonfinite", stats.dropped_nonfinite)
         self.logger.record("model/train_loss", stats.train_loss)
@@ -952,8 +972,10 @@ class DCPU(OffPolicyAlgorithm):
             [opt for learner in (self.local_learner, self.conservative_learner) for opt in learner.optimizers]
         )
         due = self._last_model_fit_step is None or self.num_timesteps - self._last_model_fit_step >= self.model_train_freq
-        if due or not bool(self.dynamics.fitted):
-            self._fit_dynamics()
+        if not bool(self.dynamics.fitted):
+            self._fit_dynamics()  # nothing to roll out yet: the first fit is not deferred
+        elif due:
+            self._fit_dynamics(background=self.model_kwargs["background"])
         policy = self.policy
         policy.actor_prev.load_state_dict(policy.actor.state_dict())  # pi_{t-1}, frozen
         if self.exploration == "dcpu":

@@ -6,6 +6,7 @@ import copy
 import pytest
 import torch as th
 
+from sb3_dcpu import DCPU, configuration
 from sb3_dcpu.dynamics.background import BackgroundFit, copy_fitted_state
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.trainer import ModelTrainer
@@ -32,7 +33,7 @@ def test_live_ensemble_changes_only_at_collect(transitions):
     background.submit(trainer, *data)
     assert background.pending
     assert _same(before, _weights(trainer.model))
-    stats = background.collect(trainer.model)
+    stats = background.collect(trainer)
     background.close()
     assert stats is not None and stats.steps > 0
     assert not background.pending
@@ -52,13 +53,16 @@ def test_collected_fits_equal_synchronous_fits_with_the_same_seeds(transitions):
         background.submit(trainer, *submitted)
         for t in submitted:
             t.add_(1.0)  # the worker fits the copy it took, not these
-        background.collect(trainer.model)
+        background.collect(trainer)
     background.close()
     th.manual_seed(123)
     for batch in data:
         seed = int(th.randint(2**62, (1,)))  # the caller's draw that seeded the worker
         synchronous.fit(*batch, generator=th.Generator().manual_seed(seed))
     assert _same(_weights(trainer.model), _weights(synchronous.model))
+    # The live trainer also carries the fit's optimizer state (what a save keeps).
+    ours, theirs = trainer.optimizer.state_dict()["state"], synchronous.optimizer.state_dict()["state"]
+    assert ours.keys() == theirs.keys() and all(th.equal(ours[k]["exp_avg"], theirs[k]["exp_avg"]) for k in ours)
 
 
 def test_failed_fit_raises_at_collect_and_leaves_the_live_ensemble(transitions):
@@ -68,7 +72,7 @@ def test_failed_fit_raises_at_collect_and_leaves_the_live_ensemble(transitions):
     obs, actions, next_obs, rewards = transitions(300)
     background.submit(trainer, obs[:0], actions[:0], next_obs[:0], rewards[:0])  # nothing to fit on
     with pytest.raises(ValueError, match="No finite transitions"):
-        background.collect(trainer.model)
+        background.collect(trainer)
     background.close()
     assert _same(before, _weights(trainer.model))
 
@@ -96,7 +100,7 @@ def test_reset_starts_the_next_fit_from_the_live_weights(transitions):
     copy_fitted_state(loaded.model, trainer.model)
     th.manual_seed(5)
     background.submit(trainer, *data)
-    background.collect(trainer.model)
+    background.collect(trainer)
     background.close()
     th.manual_seed(5)
     loaded.fit(*data, generator=th.Generator().manual_seed(int(th.randint(2**62, (1,)))))
@@ -110,3 +114,62 @@ def test_copy_fitted_state_copies_non_persistent_buffers():
     copy_fitted_state(source, target)
     assert bool(target.fitted)
     assert target.elite_indices.tolist() == [2, 0, 1]
+
+
+# ---------------------------------------------------------------- in DCPU
+
+
+def _dcpu(tiny_kwargs, background, seed=0):
+    tiny_kwargs["model_kwargs"].update(background=background)
+    return DCPU("MlpPolicy", "Pendulum-v1", seed=seed, **tiny_kwargs)
+
+
+def _fits(model, monkeypatch):
+    """Record, for each fit DCPU logs, the step it is logged at and the data it was fitted on."""
+    fits = []
+    log_fit = model._log_fit
+    monkeypatch.setattr(model, "_log_fit", lambda stats: (fits.append((model.num_timesteps, stats.n_train)), log_fit(stats)))
+    return fits
+
+
+def test_dcpu_in_background_is_one_refit_behind(tiny_kwargs, monkeypatch):
+    # TINY: the first iteration at step 75 (learning starts after 50, train_freq 25), a refit every 50 steps.
+    model = _dcpu(tiny_kwargs, background=True)
+    fits = _fits(model, monkeypatch)
+    model.learn(250)
+    holdout = model.model_trainer.indexed_holdout
+    trained_on = {steps: steps - int(holdout(steps).sum()) for steps in range(0, 251, 25)}
+    # The first fit (at 75) runs at once; from then on a refit puts in the fit started at the
+    # refit before (none at 125), on the data of that step.
+    assert fits == [(75, trained_on[75]), (175, trained_on[125]), (225, trained_on[175])]
+    assert model._background_fit.pending
+
+
+def test_dcpu_in_background_same_seed_same_run(tiny_kwargs):
+    runs = []
+    for _ in range(2):
+        model = _dcpu(dict(tiny_kwargs, model_kwargs=dict(tiny_kwargs["model_kwargs"])), background=True)
+        model.learn(200)
+        runs.append([p.detach().clone() for p in (*model.actor.parameters(), *model.dynamics.parameters())])
+    assert all(th.equal(a, b) for a, b in zip(*runs, strict=True))
+    synchronous = _dcpu(tiny_kwargs, background=False)
+    synchronous.learn(200)
+    assert not th.equal(next(synchronous.dynamics.parameters()), runs[0][len(list(synchronous.actor.parameters()))])
+
+
+def test_dcpu_in_background_saves_and_loads(tiny_kwargs, tmp_path):
+    model = _dcpu(tiny_kwargs, background=True)
+    model.learn(150)
+    model.save(tmp_path / "model")
+    loaded = DCPU.load(tmp_path / "model", env="Pendulum-v1")
+    assert loaded.model_kwargs["background"] is True and not loaded._background_fit.pending
+    for ours, theirs in zip(model.dynamics.parameters(), loaded.dynamics.parameters(), strict=True):
+        assert th.equal(ours, theirs)
+    loaded.learn(100, reset_num_timesteps=False)
+    assert loaded._background_fit.pending
+
+
+@pytest.mark.parametrize("cores, expected", [(1, False), (2, True), (16, True)])
+def test_background_auto_follows_the_cores(tiny_kwargs, monkeypatch, cores, expected):
+    monkeypatch.setattr(configuration, "available_cores", lambda: cores)
+    assert _dcpu(tiny_kwargs, background="auto").model_kwargs["background"] is expected

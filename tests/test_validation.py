@@ -147,6 +147,8 @@ BAD_MODEL_ENTRIES = [
     ("holdout_ratio", -0.1),
     ("bootstrap", "True"),
     ("calibrate", 0),
+    ("background", "yes"),
+    ("background", 1),
 ]
 # (back end, entry, bad value) of inner_kwargs: at least one per entry of each back end.
 BAD_INNER_ENTRIES = [

@@ -69,17 +69,20 @@ class BackgroundFit:
         generator = th.Generator(device=obs.device).manual_seed(seed)
         self._pending = self._executor.submit(self._shadow.fit, *data, holdout=holdout, generator=generator)
 
-    def collect(self, live: DynamicsEnsemble) -> FitStats | None:
+    def collect(self, live: ModelTrainer) -> FitStats | None:
         """
-        Wait for the submitted fit, copy its weights into ``live`` and return its statistics
-        (``None`` if nothing was submitted). A fit that raised raises here, ``live`` unchanged.
+        Wait for the submitted fit, copy the fitted ensemble and its optimizer's state into
+        ``live`` (what the policy procedures use, and what is saved) and return the fit's
+        statistics (``None`` if nothing was submitted). A fit that raised raises here, ``live``
+        unchanged.
         """
         if self._pending is None:
             return None
         future, self._pending = self._pending, None
         stats = future.result()
         assert self._shadow is not None
-        copy_fitted_state(self._shadow.model, live)
+        copy_fitted_state(self._shadow.model, live.model)
+        live.optimizer.load_state_dict(self._shadow.optimizer.state_dict())
         return stats
 
     def reset(self) -> None:
