@@ -14,7 +14,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, EvalCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, EvalCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -618,17 +618,13 @@ class DCPU(OffPolicyAlgorithm):
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         # The trust regions are callbacks: they see every hook of the run, after the user's.
-        # (SB3's conversion of lists, functions and the progress bar, then one init of all.)
         if isinstance(callback, list):
             callback = CallbackList(callback)
         if not isinstance(callback, BaseCallback):
             callback = ConvertCallback(callback)
-        if progress_bar:
-            callback = CallbackList([callback, ProgressBarCallback()])
-        callback = CallbackList([callback, self.local_trust_region, self.conservative_trust_region])
-        _wrap_eval_envs_alike(callback)
-        callback.init_callback(self)
-        return callback
+        callbacks = CallbackList([callback, self.local_trust_region, self.conservative_trust_region])
+        _wrap_eval_envs_alike(callbacks)  # before SB3 inits them: EvalCallback compares the env types then
+        return super()._init_callback(callbacks, progress_bar)
 
     def learn(
         self: SelfDCPU,
