@@ -199,6 +199,24 @@ def memory_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def step_cost_table(result: dict[str, Any]) -> str:
+    threads = result["machine"]["torch_threads"]
+    lines = [
+        f"**What a real env step costs** ({result['env']}, seed {result['seed']}, {threads} torch thread(s); after a "
+        "replay buffer of random-action transitions; ratio to the first row at the same data, measured in the same run):",
+        "",
+        "| algorithm | transitions | timed steps | ms per env step | ratio | model fit on the critical path (ms/step) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for case in result["cases"]:
+        fit = case["parts_ms_per_step"].get("model_fit")
+        lines.append(
+            f"| `{case['label']}` | {case['transitions']} | {case['steps']} | {case['ms_per_step']:.1f} | "
+            f"{case['ratio']:.2f} | {'–' if fit is None else f'{fit:.1f}'} |"
+        )
+    return "\n".join(lines)
+
+
 TABLES = {
     "sample_efficiency": sample_efficiency_table,
     "micro": micro_table,
@@ -206,6 +224,7 @@ TABLES = {
     "saturation": saturation_table,
     "trust_region": trust_region_table,
     "memory": memory_table,
+    "step_cost": step_cost_table,
 }
 # The benchmarks whose experiments are option files (benchmarks/experiments/<result file's stem>.yml).
 CONFIGURED = {"sample_efficiency": "benchmarks.sample_efficiency", "trust_region": "benchmarks.trust_region"}

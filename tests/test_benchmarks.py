@@ -12,7 +12,17 @@ import gymnasium as gym
 import pytest
 import yaml
 
-from benchmarks import common, fingerprint, iteration_profile, memory, micro, report, sample_efficiency, saturation
+from benchmarks import (
+    common,
+    fingerprint,
+    iteration_profile,
+    memory,
+    micro,
+    report,
+    sample_efficiency,
+    saturation,
+    step_cost,
+)
 from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
 from sb3_dcpu import DCPU
@@ -241,6 +251,27 @@ def test_the_code_version_follows_the_code_only(
     (tmp_path / changed).write_text("changed\n")
     assert (common.code_version(tmp_path) == before) == kept
     assert common.code_version(tmp_path_factory.mktemp("not_a_checkout")) is None
+
+
+def test_step_cost_times_each_spec_at_each_amount_of_data(tmp_path: Path) -> None:
+    out = tmp_path / "step_cost_Pendulum-v1.json"
+    step_cost.main(
+        ["--env", "Pendulum-v1", "--algos", "sac:batch_size=16", f"dcpu:{TINY_DCPU},model_train_freq=25"]
+        + ["--transitions", "60", "120", "--steps", "50", "--threads", "1", "--out", str(out)]
+    )
+    result = json.loads(out.read_text())
+    assert [(case["algo"], case["transitions"]) for case in result["cases"]] == [
+        ("SAC", 60), ("DCPU", 60), ("SAC", 120), ("DCPU", 120)
+    ]  # fmt: skip
+    sac, dcpu = result["cases"][:2]
+    assert sac["ratio"] == 1.0 and dcpu["ratio"] == pytest.approx(dcpu["ms_per_step"] / sac["ms_per_step"])
+    # Two refits fall in DCPU's 50 timed steps: the model fit is part of its cost.
+    assert dcpu["parts_ms_per_step"]["model_fit"] > 0 and sac["parts_ms_per_step"] == {}
+    assert sum(dcpu["parts_ms_per_step"].values()) == pytest.approx(dcpu["ms_per_step"])
+    table = report.report(tmp_path)
+    assert "**What a real env step costs** (Pendulum-v1" in table and "| `sac:batch_size=16` | 120 | 50 |" in table
+    with pytest.raises(SystemExit):
+        step_cost.main(["--steps", "0", "--out", str(out)])
 
 
 def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
