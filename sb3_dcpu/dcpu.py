@@ -4,7 +4,6 @@ import inspect
 import io
 import pathlib
 import time
-import zipfile
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
@@ -19,7 +18,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
-from stable_baselines3.common.save_util import json_to_data, load_from_zip_file, recursive_getattr
+from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
@@ -39,73 +38,12 @@ from sb3_dcpu.inner.mpc import ConstrainedDistillation
 from sb3_dcpu.inner.planning import ModelPredictiveControl
 from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
-from sb3_dcpu.persistence import atomic_write, with_suffix
+from sb3_dcpu.persistence import atomic_write, read_model_zip, with_suffix
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
 from sb3_dcpu.rollouts import ModelBuffer, RolloutLength, max_rollout_length, rollout_length_at
 from sb3_dcpu.trust_regions import TrustRegion, TrustRegionSpec, make_trust_region
 
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
-
-
-def _read_model_zip(path: pathlib.Path | io.BufferedIOBase, custom_objects: dict[str, Any] | None) -> dict[str, Any]:
-    """
-    The hyperparameters stored in ``path`` (its ``data`` member), after checking that it is a
-    complete SB3 model zip; a ``ValueError`` naming the file otherwise. A file object is read
-    from its current position, and left there.
-    """
-    if isinstance(path, pathlib.Path):
-        if not path.exists() and path.with_suffix(".zip").exists():
-            path = path.with_suffix(".zip")  # SB3 appends the suffix too
-        if not path.exists():
-            raise ValueError(f"No model file at {path}: give the path of a .zip written by DCPU.save().")
-    else:
-        start = path.tell()
-    try:
-        with zipfile.ZipFile(path) as archive:
-            broken = archive.testzip()
-            names = set(archive.namelist())
-            missing = {"data", "policy.pth"} - names
-            if broken is None and not missing:
-                torch_files = sorted(name for name in names if name.endswith(".pth"))
-                broken = next((name for name in torch_files if _torch_file_broken(archive, name)), None)
-                text = archive.read("data")
-    except (zipfile.BadZipFile, OSError, EOFError) as error:
-        raise ValueError(
-            f"{path} is not a readable zip file ({error}): it is truncated or corrupted. Load another copy."
-        ) from error
-    finally:
-        if not isinstance(path, pathlib.Path):
-            path.seek(start)  # for SB3's load, which reads the same file object
-    if broken is not None:
-        raise ValueError(
-            f"{path} is corrupted: its member {broken!r} is truncated or fails its checksum (a save cut short?). "
-            "Load another copy, for example an older checkpoint."
-        )
-    if missing:
-        raise ValueError(f"{path} is not a model saved by DCPU.save(): it lacks {sorted(missing)}.")
-    try:
-        data = json_to_data(text.decode(), custom_objects)
-    except ValueError as error:  # json's JSONDecodeError and UnicodeDecodeError are ValueErrors
-        raise ValueError(
-            f"{path} is corrupted: its 'data' member (the hyperparameters) is not valid JSON ({error}), a save cut "
-            "short? Load another copy, for example an older checkpoint."
-        ) from error
-    policy_class = data.get("policy_class")
-    if not (isinstance(policy_class, type) and issubclass(policy_class, DCPUPolicy)):
-        raise ValueError(
-            f"{path} was saved by another algorithm (its policy is {getattr(policy_class, '__name__', policy_class)}, "
-            "not a DCPUPolicy): load it with that algorithm's class (for example stable_baselines3.SAC.load)."
-        )
-    return data
-
-
-def _torch_file_broken(archive: zipfile.ZipFile, name: str) -> bool:
-    """Whether member ``name`` is not a complete torch file (``torch.save`` writes a zip: a truncated one has no end)."""
-    try:
-        with zipfile.ZipFile(io.BytesIO(archive.read(name))) as member:
-            return member.testzip() is not None
-    except zipfile.BadZipFile:
-        return True
 
 
 def _env_name(env: VecEnv | None) -> str | None:
@@ -711,7 +649,7 @@ class DCPU(OffPolicyAlgorithm):
         """
         reject_renamed(kwargs, "DCPU.load's keyword arguments")
         source = pathlib.Path(path) if isinstance(path, str | pathlib.Path) else path
-        stored = from_flat_names(_read_model_zip(source, custom_objects))
+        stored = from_flat_names(read_model_zip(source, custom_objects, DCPUPolicy))
         # A setting the zip lacks (saved before it existed) keeps its default, as in SB3's load.
         signature = inspect.signature(DCPU.__init__).parameters
         params = {**{name: signature[name].default for name in SETTINGS}, **stored, **kwargs}
