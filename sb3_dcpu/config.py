@@ -247,7 +247,7 @@ MODEL_DEFAULTS: dict[str, Any] = {
     "holdout_ratio": 0.1,
     "bootstrap": True,
     "calibrate": False,
-    "background": False,
+    "background": "auto",
 }
 MODEL_RULES: dict[str, Rule] = {
     "ensemble_size": int_at_least(1),

@@ -183,14 +183,20 @@ def configure(params: Mapping[str, Any], env_name: str | None, action_space: spa
     if not isinstance(settings["rollout_length"], int):
         settings["rollout_length"] = tuple(settings["rollout_length"])
     model = with_defaults("model_kwargs", settings["model_kwargs"], inner_optimizer)
-    if model["background"] == "auto":
-        model["background"] = available_cores() >= 2
     settings["model_kwargs"] = {**model, "hidden_sizes": tuple(model["hidden_sizes"])}
     inner = with_defaults("inner_kwargs", settings["inner_kwargs"], inner_optimizer)
     if inner_optimizer == "mpc" and inner["init_std"] is None:
         inner["init_std"] = DEFAULT_INIT_STD[inner["search_space"]]
     settings["inner_kwargs"] = inner
     return settings
+
+
+def fits_in_background(background: bool | str) -> bool:
+    """
+    Whether model fits run in the worker thread. ``"auto"`` is resolved on the machine that runs
+    the model, not stored resolved: a zip saved on two cores loads synchronous on one.
+    """
+    return available_cores() >= 2 if background == "auto" else bool(background)
 
 
 def available_cores() -> int:

@@ -23,7 +23,15 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayB
 from stable_baselines3.common.vec_env import VecEnv, is_vecenv_wrapped
 
 from sb3_dcpu.config import Unsupported, validate_hyperparameters
-from sb3_dcpu.configuration import RENAMED, SETTINGS, configure, from_flat_names, reject_renamed, runs_updates
+from sb3_dcpu.configuration import (
+    RENAMED,
+    SETTINGS,
+    configure,
+    fits_in_background,
+    from_flat_names,
+    reject_renamed,
+    runs_updates,
+)
 from sb3_dcpu.dynamics.background import BackgroundFit
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.model_env import ModelEnv
@@ -189,10 +197,11 @@ class DCPU(OffPolicyAlgorithm):
         - ``calibrate`` (``False``): recalibrate the predictive std on the holdout after each fit
           (Kuleshov et al. 2018, a per-output temperature that scales each member's deviation from
           the ensemble mean in rollouts and the disagreement omega).
-        - ``background`` (``False``): fit in a worker thread while the policy procedures run, on a
+        - ``background`` (``"auto"``): fit in a worker thread while the policy procedures run, on a
           second core; each refit then puts in the fit started at the previous one (the model is
           one refit behind) and starts the next. A seed still gives one run. ``"auto"``: when the
-          process may run on two cores or more.
+          process may run on two cores or more (decided where the model runs, so a run pinned to
+          one core, or loaded on a one-core machine, fits synchronously); ``False``: never.
     :param model_train_freq: Real steps between two fits of the ensemble.
     :param rollout_batch_size: Model rollouts started per procedure and iteration.
     :param rollout_length: Model rollout length: an int, or MBPO's linear schedule
@@ -909,7 +918,7 @@ class DCPU(OffPolicyAlgorithm):
         if not bool(self.dynamics.fitted):
             self._fit_dynamics()  # nothing to roll out yet: the first fit is not deferred
         elif due:
-            self._fit_dynamics(background=self.model_kwargs["background"])
+            self._fit_dynamics(background=fits_in_background(self.model_kwargs["background"]))
         policy = self.policy
         policy.actor_prev.load_state_dict(policy.actor.state_dict())  # pi_{t-1}, frozen
         if self.exploration == "dcpu":

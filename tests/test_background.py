@@ -170,6 +170,11 @@ def test_dcpu_in_background_saves_and_loads(tiny_kwargs, tmp_path):
 
 
 @pytest.mark.parametrize("cores, expected", [(1, False), (2, True), (16, True)])
-def test_background_auto_follows_the_cores(tiny_kwargs, monkeypatch, cores, expected):
+def test_background_auto_is_decided_where_the_model_runs(tiny_kwargs, monkeypatch, tmp_path, cores, expected):
+    # Saved with "auto" (the default) on whatever machine runs the tests, loaded on one with `cores`.
+    DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs).save(tmp_path / "model")
     monkeypatch.setattr(configuration, "available_cores", lambda: cores)
-    assert _dcpu(tiny_kwargs, background="auto").model_kwargs["background"] is expected
+    loaded = DCPU.load(tmp_path / "model", env="Pendulum-v1")
+    assert loaded.model_kwargs["background"] == "auto"
+    loaded.learn(150)  # the first fit at step 75 runs at once, the refit at 125 is the first that may be deferred
+    assert loaded._background_fit.pending is expected
