@@ -217,6 +217,31 @@ def step_cost_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def resume_drift_table(result: dict[str, Any]) -> str:
+    stop = result["stop_at"]
+    lines = [
+        f"**A run stopped at {stop} steps and resumed in a new process** ({result['env']}, `{result['algo']}`, "
+        f"{result['steps']} steps; evaluation every {result['protocol']['eval_freq']} steps, "
+        f"{result['protocol']['eval_episodes']} episodes), beside the same seed left alone:",
+        "",
+        "| seed | curve up to the stop | final return, uninterrupted | final return, resumed | difference | "
+        "largest difference after the stop |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for run in result["runs"]:
+        whole, resumed = run["uninterrupted"], run["resumed"]
+        before = [p["return"] for p in whole if p["steps"] <= stop]
+        same = before == [p["return"] for p in run["first_sitting"] if p["steps"] <= stop]
+        after = [abs(a["return"] - b["return"]) for a, b in zip(whole, resumed, strict=True) if a["steps"] > stop]
+        lines.append(
+            f"| {run['seed']} | {'identical' if same else 'differs'} | {whole[-1]['return']:.1f} | "
+            f"{resumed[-1]['return']:.1f} | {resumed[-1]['return'] - whole[-1]['return']:+.1f} | {max(after):.1f} |"
+        )
+    finals = [run["uninterrupted"][-1]["return"] for run in result["runs"]]
+    lines += ["", f"Range of the uninterrupted final returns over seeds: {min(finals):.1f} to {max(finals):.1f}."]
+    return "\n".join(lines)
+
+
 TABLES = {
     "sample_efficiency": sample_efficiency_table,
     "micro": micro_table,
@@ -225,6 +250,7 @@ TABLES = {
     "trust_region": trust_region_table,
     "memory": memory_table,
     "step_cost": step_cost_table,
+    "resume_drift": resume_drift_table,
 }
 # The benchmarks whose experiments are option files (benchmarks/experiments/<result file's stem>.yml).
 CONFIGURED = {"sample_efficiency": "benchmarks.sample_efficiency", "trust_region": "benchmarks.trust_region"}

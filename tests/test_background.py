@@ -65,6 +65,21 @@ def test_collected_fits_equal_synchronous_fits_with_the_same_seeds(transitions):
     assert ours.keys() == theirs.keys() and all(th.equal(ours[k]["exp_avg"], theirs[k]["exp_avg"]) for k in ours)
 
 
+def test_the_next_fit_leaves_the_collected_state_alone(transitions):
+    # The live trainer is saved while the worker runs the next fit: nothing of it may move then.
+    trainer, data = _trainer(), transitions(300)
+    background = BackgroundFit()
+    background.submit(trainer, *data)
+    background.collect(trainer)
+    collected = copy.deepcopy(trainer.optimizer.state_dict()["state"])
+    weights = _weights(trainer.model)
+    background.submit(trainer, *data)
+    background.close()  # waits for that fit
+    state = trainer.optimizer.state_dict()["state"]
+    assert all(th.equal(state[k][name], collected[k][name]) for k in collected for name in collected[k])
+    assert _same(weights, _weights(trainer.model))
+
+
 def test_failed_fit_raises_at_collect_and_leaves_the_live_ensemble(transitions):
     trainer = _trainer()
     before = _weights(trainer.model)

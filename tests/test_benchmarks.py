@@ -19,6 +19,7 @@ from benchmarks import (
     memory,
     micro,
     report,
+    resume_drift,
     sample_efficiency,
     saturation,
     step_cost,
@@ -383,6 +384,25 @@ def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: 
     # A run already at its budget is not trained again.
     again = sample_efficiency.main([*argv, "--resume"])
     assert [r["points"] for r in again["runs"]] == [r["points"] for r in result["runs"]]
+
+
+def test_resume_drift_compares_a_resumed_run_with_the_same_seed_left_alone(tmp_path: Path) -> None:
+    out = tmp_path / "drift.json"
+    argv = ["--algo", f"dcpu:{TINY_DCPU}", "--seeds", "0", "--steps", "150", "--stop-at", "100"]
+    result = resume_drift.main([*argv, "--eval-freq", "50", "--eval-episodes", "1", "--out", str(out)])
+    (run,) = result["runs"]
+    curves = {name: [(p["steps"], p["return"]) for p in points] for name, points in run.items() if name != "seed"}
+    # Each sitting is a process of its own: the first reproduces the uninterrupted run up to the stop.
+    assert curves["first_sitting"] == curves["uninterrupted"][:3] == curves["resumed"][:3]
+    assert [steps for steps, _ in curves["resumed"]] == [steps for steps, _ in curves["uninterrupted"]] == [0, 50, 100, 150]
+    table = report.resume_drift_table(json.loads(out.read_text()))
+    assert "| 0 | identical |" in table
+
+
+@pytest.mark.parametrize("bad", [["--stop-at", "150"], ["--stop-at", "75"], ["--algo", "dcpu:steps=100"]])
+def test_resume_drift_refuses_a_stop_the_checkpoint_cannot_hold(bad: list[str]) -> None:
+    with pytest.raises(SystemExit):
+        resume_drift.parse_args(["--steps", "150", "--eval-freq", "50", *bad])
 
 
 def test_fingerprints_compare_two_checkouts(tmp_path: Path) -> None:

@@ -82,7 +82,9 @@ class BackgroundFit:
         stats = future.result()
         assert self._shadow is not None
         copy_fitted_state(self._shadow.model, live.model)
-        live.optimizer.load_state_dict(self._shadow.optimizer.state_dict())
+        # A copy: load_state_dict keeps the given tensors, which the next fit changes in place
+        # while the live trainer is saved.
+        live.optimizer.load_state_dict(copy.deepcopy(self._shadow.optimizer.state_dict()))
         return stats
 
     def reset(self) -> None:
