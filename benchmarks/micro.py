@@ -8,7 +8,10 @@ is what to compare across machines and commits: a regression shows as a ratio th
 - one model prediction for a batch of rollout states against the bare forward matmuls;
 - one constrained SAC update (both critics, the KL and the dual) against one update of
   SB3's own SAC with the same network sizes and batch;
-- the batched two-head critic against SB3's critic (two separate MLPs).
+- the batched two-head critic against SB3's critic (two separate MLPs);
+- with ``--compile``, the constrained SAC update with its actor and critic compiled by
+  ``torch.compile`` against the same update in eager mode (and the seconds the compilation
+  took, which a run pays once).
 """
 
 import argparse
@@ -109,13 +112,18 @@ def model_cases(env_id: str, number: int, repeats: int, batch: int, rollout_batc
     ]
 
 
+def _learned_dcpu(env_id: str, batch: int) -> DCPU:
+    """DCPU after its model's first fit, with model rollouts in its buffers."""
+    dcpu = DCPU("MlpPolicy", env_id, batch_size=batch, learning_starts=batch, seed=0)
+    dcpu.learn(2 * batch)
+    return dcpu
+
+
 def policy_cases(env_id: str, number: int, repeats: int, batch: int) -> list[dict[str, Any]]:
     sac = SAC("MlpPolicy", env_id, batch_size=batch, learning_starts=0, seed=0)
-    dcpu = DCPU("MlpPolicy", env_id, batch_size=batch, learning_starts=batch, seed=0)
-    # Fill both replay buffers, fit DCPU's model once and put model rollouts in its buffer.
     sac.learn(2 * batch)
-    dcpu.learn(2 * batch)
     sac.set_logger(Logger(None, []))
+    dcpu = _learned_dcpu(env_id, batch)
     learner = dcpu.local_learner
     sampler = learner.batch_sampler(dcpu._sample_real, batch)
     logger = Logger(None, [])
@@ -149,6 +157,33 @@ def policy_cases(env_id: str, number: int, repeats: int, batch: int) -> list[dic
     ]
 
 
+def compiled_update_case(env_id: str, number: int, repeats: int, batch: int) -> dict[str, Any]:
+    """The constrained SAC update with ``torch.compile``'d actor and critics against the eager one."""
+    eager, compiled = _learned_dcpu(env_id, batch), _learned_dcpu(env_id, batch)
+    policy = compiled.policy
+    for actor in (policy.actor, policy.actor_prev, policy.actor_q):
+        actor.get_action_dist_params = th.compile(actor.get_action_dist_params)  # type: ignore[method-assign]
+    for critic in (policy.critic, policy.critic_target, policy.critic_q, policy.critic_q_target):
+        critic.forward = th.compile(critic.forward)  # type: ignore[method-assign]
+    logger = Logger(None, [])
+    updates = []
+    for model in (eager, compiled):
+        learner = model.local_learner
+        sampler = learner.batch_sampler(model._sample_real, batch)
+        updates.append(lambda learner=learner, sampler=sampler: learner.update(sampler, 10, logger))
+    start = time.perf_counter()
+    updates[1]()  # the first calls compile (forward and backward graphs)
+    updates[1]()
+    compile_seconds = time.perf_counter() - start
+    return {
+        "name": f"constrained SAC update, torch.compile'd actor and critics (batch {batch}, {env_id})",
+        "ms": milliseconds(updates[1], number, repeats) / 10,
+        "baseline": "the same update in eager mode",
+        "baseline_ms": milliseconds(updates[0], number, repeats) / 10,
+        "compile_seconds": compile_seconds,
+    }
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs", nargs="+", default=["Pendulum-v1", "HalfCheetah-v5"])
@@ -156,6 +191,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--repeats", type=int, default=5, help="timings; the median is kept")
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--rollout-batch", type=int, default=1000)
+    parser.add_argument("--compile", action="store_true", help="also time the update with torch.compile")
     add_threads_argument(parser)
     parser.add_argument("--out", type=Path, default=RESULTS / "micro.json")
     args = parser.parse_args(argv)
@@ -165,6 +201,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for env_id in args.envs:
         cases += model_cases(env_id, args.number, args.repeats, args.batch, args.rollout_batch)
     cases += policy_cases(args.envs[0], args.number, args.repeats, args.batch)
+    if args.compile:
+        cases.append(compiled_update_case(args.envs[-1], args.number, args.repeats, args.batch))
     for case in cases:
         case["ratio"] = case["ms"] / case["baseline_ms"]
     result = {"kind": "micro", **run_info("benchmarks.micro", argv), "cases": cases}

@@ -9,7 +9,7 @@
 # (eta1 = eta2 = 0.1, an ensemble of 5 deterministic members of five 200-unit Swish layers,
 # Adam with lr 1e-3); normalize is false because DCPU normalizes its model's inputs itself.
 
-# Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `pendulum`, `pendulum_wallclock_xeon`).
+# Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `backends_pendulum`, `pendulum_wallclock_xeon`).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'

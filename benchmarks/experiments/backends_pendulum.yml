@@ -4,6 +4,7 @@ env: Pendulum-v1
 algos:
   - "sac:steps=10000"
   - "dcpu"
+  - "dcpu:policy_kwargs={'net_arch':[256,256]}"
   - "dcpu:inner_optimizer='ppo'"
   - "dcpu:inner_optimizer='bptt',gradient_steps=20,ent_coef='auto'"
   - "dcpu:inner_optimizer='mpc',inner_kwargs={'population':32,'elites':4,'iterations':2,'horizon':10,'plan_states':16},eval_planner=True,steps=1500"
