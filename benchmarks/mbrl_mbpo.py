@@ -1,0 +1,570 @@
+"""mbrl-lib's MBPO, with mbrl-lib's own configs, on gymnasium's v5 tasks: a peer for the sample-efficiency tables.
+
+Run it with the separate venv that ``benchmarks/mbrl_env.sh`` makes (mbrl-lib pins an old
+Hydra and gymnasium that the project's venv cannot hold), from the repository root::
+
+    bash benchmarks/mbrl_env.sh
+    .venv-mbrl/bin/python -m benchmarks.mbrl_mbpo --env HalfCheetah-v5 --seeds 0 1 2 --steps 100000
+
+It writes ``<out-dir>/<experiment>.json`` with the structure that
+:mod:`benchmarks.sample_efficiency` writes (kind ``sample_efficiency``, one run per seed
+labelled ``mbpo-mbrl-lib``), so that ``python -m benchmarks.report`` renders it beside DCPU
+and SAC. This script imports only the standard library, numpy, gymnasium and, inside the
+functions that train, torch, omegaconf/hydra and mbrl: never sb3_dcpu or stable_baselines3.
+
+**The configuration** is mbrl-lib's own, read from the files the installed ``mbrl`` package
+ships: ``mbrl/examples/conf/algorithm/mbpo.yaml``, ``dynamics_model/gaussian_mlp_ensemble.yaml``
+and ``overrides/mbpo_{halfcheetah,hopper,walker}.yaml``, with the top-level keys of
+``conf/main.yaml`` (``log_frequency_agent``, ``save_video``, ``debug_mode``) and
+``device=cpu``. The termination functions are mbrl-lib's (``no_termination``, ``hopper``,
+``walker2d``, named by the override file's ``term_fn``); the v5 tasks keep the v2/v4
+observation layout and healthy ranges those functions assume. ``--override key=value``
+(omegaconf dot-list, e.g. ``overrides.num_sac_updates_per_step=1``) changes a value, and
+``--smoke`` applies :data:`SMOKE` (a tiny setting to check the plumbing, not a benchmark).
+Two adaptations that do not change the algorithm: ``_recursive_: false`` on the agent and
+model configs (mbrl-lib 0.2.0 was written for Hydra 1.0, which did not instantiate nested
+``_target_`` nodes; the Hydra that installs on Python 3.11 does unless told not to), and the
+replay buffer's capacity (``overrides.num_steps``) set to ``--steps``.
+
+**The training loop** is a replica of ``mbrl.algorithms.mbpo.train`` (mbrl-lib 0.2.0) built
+from the same public pieces (``create_one_dim_tr_model``, ``create_replay_buffer``,
+``ModelEnv``, ``ModelTrainer``, ``train_model_and_save_model_and_data``,
+``rollout_model_and_populate_sac_buffer``, ``maybe_replace_sac_buffer``, ``SACAgent``) in
+the same order, because ``train`` has no hook to evaluate every N steps. It differs in what
+does not touch learning: mbrl-lib's own end-of-epoch evaluation (one episode, saving the
+best ``sac.pth``), its logger and the model/data saves are left out (deterministic actions
+draw no random numbers, so leaving them out changes no update), and the steps are counted as
+real env steps from the first one: mbrl-lib's ``num_steps`` does not count the
+``initial_exploration_steps`` its agent takes before the loop, ``--steps`` here does (and
+evaluations fall in that phase too), so that the budget means what it means for DCPU and SAC.
+
+**The protocol** is :mod:`benchmarks.sample_efficiency`'s: deterministic actions (SAC's mean),
+``--eval-episodes`` episodes on a separate eval env whose resets are seeded
+:data:`EVAL_SEED` + i, every ``--eval-freq`` real steps and at step 0 and at the end;
+training seconds exclude the evaluations. Seeding follows mbrl-lib's ``examples/main.py`` and
+``EnvHandler.make_env``: ``np.random.seed``, ``torch.manual_seed``, the env reset with the seed
+and its spaces seeded with seed + 1 and seed + 2.
+
+``--checkpoint-dir``/``--resume`` are not supported: a faithful resume would have to save
+mbrl-lib's model, trainer optimizer, both replay buffers, the SAC agent with its optimizers
+and every random generator, which mbrl-lib has no single call for.
+"""
+
+import argparse
+import datetime
+import hashlib
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+# The same value as benchmarks.sample_efficiency.EVAL_SEED (not imported: that module needs sb3).
+EVAL_SEED = 10_000
+LABEL = "mbpo-mbrl-lib"
+ALGO = "MBPO (mbrl-lib)"
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = Path(__file__).parent / "results"
+# The same pathspecs as benchmarks.common.CODE, so that the report's version checks agree.
+CODE = ("sb3_dcpu", "zoo_hyperparams", "benchmarks/*.py", ":(exclude)benchmarks/report.py")
+_PACKAGES = ("mbrl", "torch", "gymnasium", "mujoco", "numpy", "hydra-core", "omegaconf")
+# Each task's mbrl-lib override file (mbrl/examples/conf/overrides/<name>.yaml).
+OVERRIDES = {"HalfCheetah-v5": "mbpo_halfcheetah", "Hopper-v5": "mbpo_hopper", "Walker2d-v5": "mbpo_walker"}
+# A tiny setting that runs every part of the loop within a few hundred steps: plumbing only.
+SMOKE = [
+    "algorithm.initial_exploration_steps=100",
+    "overrides.epoch_length=100",
+    "overrides.freq_train_model=50",
+    "overrides.effective_model_rollouts_per_step=4",
+    "overrides.num_sac_updates_per_step=1",
+    "overrides.num_epochs_train_model=2",
+    "overrides.sac_hidden_size=64",
+    "dynamics_model.hid_size=32",
+    "dynamics_model.ensemble_size=3",
+    "overrides.num_elites=2",
+    "overrides.sac_batch_size=32",
+    "overrides.model_batch_size=32",
+]
+
+
+# ---------------- The protocol: numpy and gymnasium only, as in sample_efficiency -------------
+
+
+def evaluate(policy: Callable[[np.ndarray], np.ndarray], env: gym.Env, episodes: int) -> list[float]:
+    """Undiscounted returns of ``policy(obs) -> action`` on the protocol's seeded episodes (as sample_efficiency's)."""
+    returns = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=EVAL_SEED + episode)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(policy(obs))
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return returns
+
+
+def eval_protocol(eval_freq: int, eval_episodes: int) -> dict[str, Any]:
+    """The ``protocol`` entry of the result, key for key sample_efficiency's (the report compares them)."""
+    return {
+        "eval_freq": eval_freq,
+        "eval_episodes": eval_episodes,
+        "eval_seeds": [EVAL_SEED + i for i in range(eval_episodes)],
+        "deterministic": True,
+    }
+
+
+def random_return(env_id: str, episodes: int) -> float:
+    """The uniformly random policy's mean return on the protocol's episodes, drawn as sample_efficiency draws it."""
+    env = gym.make(env_id)
+    env.action_space.seed(EVAL_SEED)
+    return float(np.mean(evaluate(lambda _: env.action_space.sample(), env, episodes)))
+
+
+class Evaluator:
+    """
+    Evaluate every ``freq`` real steps and keep the points; the clock counts training only.
+
+    :param policy: The deterministic policy, ``obs -> action``.
+    :param env: The eval env, separate from the training env.
+    :param freq: Real steps between evaluations.
+    :param episodes: Episodes per evaluation.
+    :param tag: Printed before each point, so that a long run shows its progress.
+    """
+
+    def __init__(
+        self, policy: Callable[[np.ndarray], np.ndarray], env: gym.Env, freq: int, episodes: int, tag: str = ""
+    ) -> None:
+        self.policy = policy
+        self.env = env
+        self.freq = freq
+        self.episodes = episodes
+        self.tag = tag
+        self.points: list[dict[str, float]] = []
+        self.eval_seconds = 0.0
+        self.start = time.perf_counter()
+
+    def start_clock(self) -> None:
+        """Training starts now: the step-0 evaluation is taken, outside the clock."""
+        self.start = time.perf_counter()
+        self.evaluate(0)
+
+    def step(self, steps: int) -> None:
+        """Called after each real step with the number of real steps taken so far."""
+        if steps % self.freq == 0:
+            self.evaluate(steps)
+
+    def finish(self, steps: int) -> None:
+        """The last point at the end of the budget, unless the last evaluation was there."""
+        if self.points[-1]["steps"] != steps:
+            self.evaluate(steps)
+
+    def evaluate(self, steps: int) -> None:
+        started = time.perf_counter()
+        returns = evaluate(self.policy, self.env, self.episodes)
+        point = {
+            "steps": int(steps),
+            "return": float(np.mean(returns)),
+            "return_std": float(np.std(returns)),
+            "train_seconds": started - self.start - self.eval_seconds,
+        }
+        self.eval_seconds += time.perf_counter() - started
+        self.points.append(point)
+        print(f"{self.tag}: return {point['return']:.1f} at {steps} steps, {point['train_seconds']:.0f} s", flush=True)
+
+
+def run_record(
+    seed: int,
+    points: list[dict[str, float]],
+    hyperparameters: dict[str, Any],
+    source: str,
+    torch_threads: int,
+) -> dict[str, Any]:
+    """One run as sample_efficiency records it (its ``invocation`` index is set by :func:`result_file`)."""
+    return {
+        "label": LABEL,
+        "algo": ALGO,
+        "seed": seed,
+        "steps": int(points[-1]["steps"]),
+        "hyperparameters": {key: repr(value) for key, value in hyperparameters.items()},
+        "hyperparameter_source": source,
+        "torch_threads": torch_threads,
+        "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "train_seconds": points[-1]["train_seconds"],
+        "points": points,
+    }
+
+
+def result_file(
+    experiment: str,
+    env_id: str,
+    protocol: dict[str, Any],
+    random: float,
+    invocation: dict[str, Any],
+    runs: list[dict[str, Any]],
+    threshold: float | None = None,
+) -> dict[str, Any]:
+    """The result in sample_efficiency's structure: one invocation, its runs pointing at it."""
+    for run in runs:
+        run["invocation"] = 0
+    return {
+        "kind": "sample_efficiency",
+        "experiment": experiment,
+        "env": env_id,
+        "max_episode_steps": None,
+        "threshold": threshold,
+        "protocol": protocol,
+        "random_return": random,
+        "invocations": [invocation],
+        "runs": runs,
+    }
+
+
+def write_json(path: Path, data: dict[str, Any]) -> Path:
+    """Write ``data`` atomically: a crash mid-write leaves the previous file, not half a JSON."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+    return path
+
+
+# ---------------- What the run records: copies of benchmarks.common's, without torch/yaml ----------
+
+
+def cpu_model() -> str:
+    """The CPU's model name (Linux ``/proc/cpuinfo``), else what ``platform`` says."""
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown"
+
+
+def versions() -> dict[str, str]:
+    """The versions of the packages that determine the figures, in this (mbrl-lib's) venv."""
+    found = {}
+    for name in _PACKAGES:
+        try:
+            found[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            found[name] = "not installed"
+    return found
+
+
+def git_commit(root: Path = ROOT) -> str | None:
+    """The checkout's commit, ``+dirty`` when the code differs from it (as :func:`benchmarks.common.git_commit`)."""
+    code = ["sb3_dcpu", "benchmarks/*.py", "zoo_hyperparams", "pyproject.toml", "setup.cfg"]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--", *code], cwd=root, capture_output=True, text=True, check=True
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return commit.stdout.strip() + ("+dirty" if status.stdout.strip() else "")
+
+
+def code_version(root: Path = ROOT) -> str | None:
+    """The code version, computed as :func:`benchmarks.common.code_version` does (a test checks they agree)."""
+    try:
+        listed = subprocess.run(
+            ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard", "--", *CODE],
+            cwd=root,
+            capture_output=True,
+            check=True,
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    digest = hashlib.sha1()
+    for name in sorted(set(listed.stdout.decode().split("\0")) - {""}):
+        path = root / name
+        if not (path.is_file() or path.is_symlink()):
+            continue
+        data = os.readlink(path).encode() if path.is_symlink() else path.read_bytes()
+        blob = hashlib.sha1(b"blob %d\0" % len(data) + data).hexdigest()
+        digest.update(f"{blob} {name}\n".encode())
+    return digest.hexdigest()
+
+
+def run_info(argv: list[str], torch_threads: int) -> dict[str, Any]:
+    """The exact command, the machine, the versions and the commit, as sample_efficiency's invocations hold them."""
+    return {
+        "command": " ".join(["python -m benchmarks.mbrl_mbpo", *(shlex.quote(a) for a in argv)]),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": {
+            "platform": platform.platform(),
+            "cpu": cpu_model(),
+            "logical_cpus": os.cpu_count(),
+            "torch_threads": torch_threads,
+            "python": platform.python_version(),
+        },
+        "versions": versions(),
+        "commit": git_commit(),
+        "code_version": code_version(),
+    }
+
+
+# ---------------- mbrl-lib: its config and its MBPO loop ----------------
+
+
+def mbrl_config(env_id: str, seed: int, steps: int, overrides: list[str]) -> tuple[Any, str]:
+    """
+    mbrl-lib's MBPO configuration for ``env_id`` from the files the installed package ships,
+    and a sentence naming them and every value set here.
+
+    :param env_id: One of :data:`OVERRIDES`.
+    :param seed: The run's seed (``cfg.seed``).
+    :param steps: Real env steps: the replay buffer's capacity (``overrides.num_steps``).
+    :param overrides: omegaconf dot-list entries applied last.
+    """
+    import mbrl
+    import omegaconf
+
+    conf = Path(mbrl.__file__).parent / "examples" / "conf"
+    files = {
+        "algorithm": conf / "algorithm" / "mbpo.yaml",
+        "dynamics_model": conf / "dynamics_model" / "gaussian_mlp_ensemble.yaml",
+        "overrides": conf / "overrides" / f"{OVERRIDES[env_id]}.yaml",
+    }
+    main = omegaconf.OmegaConf.load(conf / "main.yaml")
+    cfg = omegaconf.OmegaConf.create(
+        {
+            **{group: omegaconf.OmegaConf.load(path) for group, path in files.items()},
+            "seed": seed,
+            "device": "cpu",
+            **{key: main[key] for key in ("log_frequency_agent", "save_video", "debug_mode")},
+        }
+    )
+    set_here = [f"seed={seed}", "device=cpu", f"overrides.num_steps={steps}", f"overrides.env={env_id}"]
+    cfg.overrides.num_steps = steps
+    cfg.overrides.env = env_id
+    # Hydra 1.0 semantics for the nested _target_ nodes (see the module docstring).
+    cfg.algorithm.agent._recursive_ = False
+    cfg.dynamics_model._recursive_ = False
+    cfg = omegaconf.OmegaConf.merge(cfg, omegaconf.OmegaConf.from_dotlist(overrides))
+    where = f"mbrl {mbrl.__version__} (installed) " + ", ".join(
+        f"mbrl/examples/conf/{path.relative_to(conf)}" for path in files.values()
+    )
+    return cfg, f"{where}; set here: {', '.join(set_here + list(overrides))}"
+
+
+def flat_hyperparameters(cfg: Any) -> dict[str, Any]:
+    """The resolved config as ``group.key: value`` (the agent's unfilled shapes left out)."""
+    import omegaconf
+
+    resolved = omegaconf.OmegaConf.to_container(cfg, resolve=True)
+    flat: dict[str, Any] = {}
+
+    def walk(prefix: str, node: Any) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                walk(f"{prefix}{key}.", value)
+        else:
+            flat[prefix[:-1]] = node
+
+    walk("", resolved)
+    return flat
+
+
+def train_mbpo(
+    cfg: Any, env: gym.Env, termination_fn: Any, steps: int, evaluator_for: Callable[[Any], Evaluator]
+) -> Evaluator:
+    """
+    ``mbrl.algorithms.mbpo.train``'s loop (mbrl-lib 0.2.0) for ``steps`` real env steps,
+    evaluating after every real step through the evaluator that ``evaluator_for(agent)`` makes.
+
+    :param cfg: The configuration from :func:`mbrl_config`.
+    :param env: The training env, seeded.
+    :param termination_fn: mbrl-lib's termination function for the task.
+    :param steps: Real env steps, the initial exploration's included.
+    :param evaluator_for: Makes the evaluator of the SAC agent it is given.
+    """
+    import hydra.utils
+    import mbrl.models
+    import mbrl.planning
+    import mbrl.util
+    import mbrl.util.common
+    import mbrl.util.math
+    import torch
+    from mbrl.algorithms.mbpo import maybe_replace_sac_buffer, rollout_model_and_populate_sac_buffer
+    from mbrl.planning.sac_wrapper import SACAgent
+
+    obs_shape = env.observation_space.shape
+    act_shape = env.action_space.shape
+    mbrl.planning.complete_agent_cfg(env, cfg.algorithm.agent)
+    agent = SACAgent(hydra.utils.instantiate(cfg.algorithm.agent))
+    evaluator = evaluator_for(agent)
+    rng = np.random.default_rng(seed=cfg.seed)
+    torch_generator = torch.Generator(device=cfg.device)
+    if cfg.seed is not None:
+        torch_generator.manual_seed(cfg.seed)
+    dynamics_model = mbrl.util.common.create_one_dim_tr_model(cfg, obs_shape, act_shape)
+    dtype = np.double if cfg.algorithm.get("normalize_double_precision", False) else np.float32
+    replay_buffer = mbrl.util.common.create_replay_buffer(
+        cfg, obs_shape, act_shape, rng=rng, obs_type=dtype, action_type=dtype, reward_type=dtype
+    )
+    evaluator.start_clock()
+    real_steps = 0
+
+    # mbrl-lib's rollout_agent_trajectories for the initial exploration, step by step so that
+    # the evaluations fall where they are due (it resets with seed=None, as here).
+    explore_agent = mbrl.planning.RandomAgent(env) if cfg.algorithm.random_initial_explore else agent
+    explore_kwargs = {} if cfg.algorithm.random_initial_explore else {"sample": True, "batched": False}
+    initial = min(cfg.algorithm.initial_exploration_steps, steps)
+    terminated = truncated = True
+    while real_steps < initial:
+        if terminated or truncated:
+            obs, _ = env.reset()
+            explore_agent.reset()
+        obs, _, terminated, truncated, _ = mbrl.util.common.step_env_and_add_to_buffer(
+            env, obs, explore_agent, explore_kwargs, replay_buffer
+        )
+        real_steps += 1
+        evaluator.step(real_steps)
+
+    # From here on, mbrl.algorithms.mbpo.train's loop, with env_steps its counter of the loop's steps.
+    rollout_batch_size = cfg.overrides.effective_model_rollouts_per_step * cfg.algorithm.freq_train_model
+    trains_per_epoch = int(np.ceil(cfg.overrides.epoch_length / cfg.overrides.freq_train_model))
+    updates_made = 0
+    env_steps = 0
+    model_env = mbrl.models.ModelEnv(env, dynamics_model, termination_fn, None, generator=torch_generator)
+    model_trainer = mbrl.models.ModelTrainer(
+        dynamics_model, optim_lr=cfg.overrides.model_lr, weight_decay=cfg.overrides.model_wd, logger=None
+    )
+    logger = None  # mbrl-lib's SAC update only logs when given a logger
+    epoch = 0
+    sac_buffer = None
+    while real_steps < steps:
+        rollout_length = int(mbrl.util.math.truncated_linear(*(list(cfg.overrides.rollout_schedule) + [epoch + 1])))
+        sac_buffer_capacity = rollout_length * rollout_batch_size * trains_per_epoch
+        sac_buffer_capacity *= cfg.overrides.num_epochs_to_retain_sac_buffer
+        sac_buffer = maybe_replace_sac_buffer(sac_buffer, obs_shape, act_shape, sac_buffer_capacity, cfg.seed)
+        obs = None
+        terminated = truncated = False
+        for steps_epoch in range(cfg.overrides.epoch_length):
+            if real_steps >= steps:
+                break
+            if steps_epoch == 0 or terminated or truncated:
+                obs, _ = env.reset()
+                terminated = truncated = False
+            next_obs, _, terminated, truncated, _ = mbrl.util.common.step_env_and_add_to_buffer(
+                env, obs, agent, {}, replay_buffer
+            )
+            if (env_steps + 1) % cfg.overrides.freq_train_model == 0:
+                mbrl.util.common.train_model_and_save_model_and_data(
+                    dynamics_model, model_trainer, cfg.overrides, replay_buffer, work_dir=None
+                )
+                rollout_model_and_populate_sac_buffer(
+                    model_env,
+                    replay_buffer,
+                    agent,
+                    sac_buffer,
+                    cfg.algorithm.sac_samples_action,
+                    rollout_length,
+                    rollout_batch_size,
+                )
+            for _ in range(cfg.overrides.num_sac_updates_per_step):
+                use_real_data = rng.random() < cfg.algorithm.real_data_ratio
+                which_buffer = replay_buffer if use_real_data else sac_buffer
+                if (env_steps + 1) % cfg.overrides.sac_updates_every_steps != 0 or len(
+                    which_buffer
+                ) < cfg.overrides.sac_batch_size:
+                    break
+                agent.sac_agent.update_parameters(
+                    which_buffer, cfg.overrides.sac_batch_size, updates_made, logger, reverse_mask=True
+                )
+                updates_made += 1
+            if (env_steps + 1) % cfg.overrides.epoch_length == 0:
+                epoch += 1  # mbrl-lib evaluates one episode here, which changes no update
+            env_steps += 1
+            real_steps += 1
+            obs = next_obs
+            evaluator.step(real_steps)
+    evaluator.finish(real_steps)
+    return evaluator
+
+
+def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
+    """Train one seed with mbrl-lib's MBPO and periodic evaluations; return its record."""
+    import mbrl.env.termination_fns
+    import torch
+
+    overrides = (SMOKE if args.smoke else []) + list(args.override)
+    cfg, source = mbrl_config(args.env, seed, args.steps, overrides)
+    # As mbrl-lib's examples/main.py and EnvHandler.make_env seed a run.
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    env = gym.make(args.env)
+    env.reset(seed=seed)
+    env.observation_space.seed(seed + 1)
+    env.action_space.seed(seed + 2)
+    termination_fn = getattr(mbrl.env.termination_fns, cfg.overrides.term_fn)
+
+    def evaluator_for(agent: Any) -> Evaluator:
+        return Evaluator(agent.act, gym.make(args.env), args.eval_freq, args.eval_episodes, tag=f"{LABEL} seed {seed}")
+
+    started = time.perf_counter()
+    evaluator = train_mbpo(cfg, env, termination_fn, args.steps, evaluator_for)
+    last = evaluator.points[-1]
+    print(
+        f"{LABEL} seed {seed}: return {last['return']:.1f} after {last['steps']} steps, {last['train_seconds']:.0f} s "
+        f"training ({last['steps'] / max(last['train_seconds'], 1e-9):.1f} steps/s; "
+        f"{time.perf_counter() - started:.0f} s with evaluations)",
+        flush=True,
+    )
+    return run_record(seed, evaluator.points, flat_hyperparameters(cfg), source, torch.get_num_threads())
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """
+    The command's options.
+
+    :param argv: The command line (default: this process's arguments).
+    """
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="HalfCheetah-v5", choices=sorted(OVERRIDES))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--steps", type=int, default=100_000, help="real env steps per run, initial exploration included")
+    parser.add_argument("--eval-freq", type=int, default=1000)
+    parser.add_argument("--eval-episodes", type=int, default=5)
+    parser.add_argument("--threshold", type=float, default=None, help="return the report counts steps and seconds to")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (0: torch's default)")
+    parser.add_argument("--experiment", default=None, help="result file name (default: <env>-mbpo-mbrl-lib)")
+    parser.add_argument("--out-dir", type=Path, default=RESULTS)
+    parser.add_argument("--override", nargs="*", default=[], help="omegaconf dot-list entries, e.g. overrides.num_elites=5")
+    parser.add_argument("--smoke", action="store_true", help="a tiny model and rollout setting: plumbing only")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    import torch
+
+    arguments = sys.argv[1:] if argv is None else list(argv)
+    args = parse_args(arguments)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    invocation = {**run_info(arguments, torch.get_num_threads()), "threads": args.threads}
+    experiment = args.experiment or f"{args.env}-{LABEL}"
+    runs = [run_one(args, seed) for seed in args.seeds]
+    protocol = eval_protocol(args.eval_freq, args.eval_episodes)
+    result = result_file(
+        experiment, args.env, protocol, random_return(args.env, args.eval_episodes), invocation, runs, args.threshold
+    )
+    path = write_json(args.out_dir / f"{experiment}.json", result)
+    print(f"wrote {path}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
