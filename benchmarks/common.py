@@ -88,9 +88,10 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def versions() -> dict[str, str]:
+def versions(packages: tuple[str, ...] = _PACKAGES) -> dict[str, str]:
+    """The installed versions of ``packages`` (``"not installed"`` for one that is not)."""
     found = {}
-    for name in _PACKAGES:
+    for name in packages:
         try:
             found[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
@@ -98,8 +99,11 @@ def versions() -> dict[str, str]:
     return found
 
 
-def run_info(module: str, argv: list[str] | None = None) -> dict[str, Any]:
-    """The exact command (``python -m <module>`` and ``argv``, else this process's arguments), the machine, the versions."""
+def run_info(module: str, argv: list[str] | None = None, packages: tuple[str, ...] = _PACKAGES) -> dict[str, Any]:
+    """
+    The exact command (``python -m <module>`` and ``argv``, else this process's arguments), the
+    machine, the versions of ``packages``, the commit and the code version.
+    """
     arguments = sys.argv[1:] if argv is None else argv
     return {
         "command": " ".join(["python -m", module, *(shlex.quote(a) for a in arguments)]),
@@ -111,7 +115,7 @@ def run_info(module: str, argv: list[str] | None = None) -> dict[str, Any]:
             "torch_threads": th.get_num_threads(),
             "python": platform.python_version(),
         },
-        "versions": versions(),
+        "versions": versions(packages),
         "commit": git_commit(),
         "code_version": code_version(),
     }

@@ -9,8 +9,10 @@ Hydra and gymnasium that the project's venv cannot hold), from the repository ro
 It writes ``<out-dir>/<experiment>.json`` with the structure that
 :mod:`benchmarks.sample_efficiency` writes (kind ``sample_efficiency``, one run per seed
 labelled ``mbpo-mbrl-lib``), so that ``python -m benchmarks.report`` renders it beside DCPU
-and SAC. This script imports only the standard library, numpy, gymnasium and, inside the
-functions that train, torch, omegaconf/hydra and mbrl: never sb3_dcpu or stable_baselines3.
+and SAC. It shares ``benchmarks.protocol`` (the evaluation) and ``benchmarks.common`` (what
+a result records) with the other benchmarks, which need only torch, PyYAML, numpy and
+gymnasium, and imports omegaconf/hydra and mbrl inside the functions that train: never
+sb3_dcpu or stable_baselines3, which that venv does not have.
 
 **The configuration** is mbrl-lib's own, read from the files the installed ``mbrl`` package
 ships: ``mbrl/examples/conf/algorithm/mbpo.yaml``, ``dynamics_model/gaussian_mlp_ensemble.yaml``
@@ -51,32 +53,23 @@ and every random generator, which mbrl-lib has no single call for.
 """
 
 import argparse
-import datetime
-import hashlib
-import json
 import os
-import platform
-import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Callable
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-# The same value as benchmarks.sample_efficiency.EVAL_SEED (not imported: that module needs sb3).
-EVAL_SEED = 10_000
+from benchmarks.common import RESULTS, run_info, write_json
+from benchmarks.protocol import Curve, eval_protocol, random_return
+
 LABEL = "mbpo-mbrl-lib"
 ALGO = "MBPO (mbrl-lib)"
-ROOT = Path(__file__).resolve().parent.parent
-RESULTS = Path(__file__).parent / "results"
-# The same pathspecs as benchmarks.common.CODE, so that the report's version checks agree.
-CODE = ("sb3_dcpu", "zoo_hyperparams", "benchmarks/*.py", ":(exclude)benchmarks/report.py")
-_PACKAGES = ("mbrl", "torch", "gymnasium", "mujoco", "numpy", "hydra-core", "omegaconf")
+# The packages whose versions the result records (this venv's, not the project's).
+PACKAGES = ("mbrl", "torch", "gymnasium", "mujoco", "numpy", "hydra-core", "omegaconf")
 # Each task's mbrl-lib override file (mbrl/examples/conf/overrides/<name>.yaml).
 OVERRIDES = {"HalfCheetah-v5": "mbpo_halfcheetah", "Hopper-v5": "mbpo_hopper", "Walker2d-v5": "mbpo_walker"}
 # A tiny setting that runs every part of the loop within a few hundred steps: plumbing only.
@@ -99,87 +92,39 @@ SMOKE = [
 # ---------------- The protocol: numpy and gymnasium only, as in sample_efficiency -------------
 
 
-def evaluate(policy: Callable[[np.ndarray], np.ndarray], env: gym.Env, episodes: int) -> list[float]:
-    """Undiscounted returns of ``policy(obs) -> action`` on the protocol's seeded episodes (as sample_efficiency's)."""
-    returns = []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED + episode)
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(policy(obs))
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
-    return returns
-
-
-def eval_protocol(eval_freq: int, eval_episodes: int) -> dict[str, Any]:
-    """The ``protocol`` entry of the result, key for key sample_efficiency's (the report compares them)."""
-    return {
-        "eval_freq": eval_freq,
-        "eval_episodes": eval_episodes,
-        "eval_seeds": [EVAL_SEED + i for i in range(eval_episodes)],
-        "deterministic": True,
-    }
-
-
-def random_return(env_id: str, episodes: int) -> float:
-    """The uniformly random policy's mean return on the protocol's episodes, drawn as sample_efficiency draws it."""
-    env = gym.make(env_id)
-    env.action_space.seed(EVAL_SEED)
-    return float(np.mean(evaluate(lambda _: env.action_space.sample(), env, episodes)))
-
-
-class Evaluator:
+class Evaluator(Curve):
     """
-    Evaluate every ``freq`` real steps and keep the points; the clock counts training only.
+    The :class:`~benchmarks.protocol.Curve` of one MBPO run, its agent's deterministic policy
+    evaluated every ``freq`` real steps.
 
     :param policy: The deterministic policy, ``obs -> action``.
     :param env: The eval env, separate from the training env.
     :param freq: Real steps between evaluations.
     :param episodes: Episodes per evaluation.
-    :param tag: Printed before each point, so that a long run shows its progress.
+    :param tag: What the printed points start with.
     """
 
     def __init__(
         self, policy: Callable[[np.ndarray], np.ndarray], env: gym.Env, freq: int, episodes: int, tag: str = ""
     ) -> None:
+        super().__init__(env, episodes, tag)
         self.policy = policy
-        self.env = env
         self.freq = freq
-        self.episodes = episodes
-        self.tag = tag
-        self.points: list[dict[str, float]] = []
-        self.eval_seconds = 0.0
-        self.start = time.perf_counter()
 
     def start_clock(self) -> None:
         """Training starts now: the step-0 evaluation is taken, outside the clock."""
-        self.start = time.perf_counter()
-        self.evaluate(0)
+        super().start_clock()
+        self.evaluate(self.policy, 0)
 
     def step(self, steps: int) -> None:
         """Called after each real step with the number of real steps taken so far."""
         if steps % self.freq == 0:
-            self.evaluate(steps)
+            self.evaluate(self.policy, steps)
 
     def finish(self, steps: int) -> None:
         """The last point at the end of the budget, unless the last evaluation was there."""
         if self.points[-1]["steps"] != steps:
-            self.evaluate(steps)
-
-    def evaluate(self, steps: int) -> None:
-        started = time.perf_counter()
-        returns = evaluate(self.policy, self.env, self.episodes)
-        point = {
-            "steps": int(steps),
-            "return": float(np.mean(returns)),
-            "return_std": float(np.std(returns)),
-            "train_seconds": started - self.start - self.eval_seconds,
-        }
-        self.eval_seconds += time.perf_counter() - started
-        self.points.append(point)
-        print(f"{self.tag}: return {point['return']:.1f} at {steps} steps, {point['train_seconds']:.0f} s", flush=True)
+            self.evaluate(self.policy, steps)
 
 
 def run_record(
@@ -226,92 +171,6 @@ def result_file(
         "random_return": random,
         "invocations": [invocation],
         "runs": runs,
-    }
-
-
-def write_json(path: Path, data: dict[str, Any]) -> Path:
-    """Write ``data`` atomically: a crash mid-write leaves the previous file, not half a JSON."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
-    return path
-
-
-# ---------------- What the run records: copies of benchmarks.common's, without torch/yaml ----------
-
-
-def cpu_model() -> str:
-    """The CPU's model name (Linux ``/proc/cpuinfo``), else what ``platform`` says."""
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        for line in cpuinfo.read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown"
-
-
-def versions() -> dict[str, str]:
-    """The versions of the packages that determine the figures, in this (mbrl-lib's) venv."""
-    found = {}
-    for name in _PACKAGES:
-        try:
-            found[name] = importlib_metadata.version(name)
-        except importlib_metadata.PackageNotFoundError:
-            found[name] = "not installed"
-    return found
-
-
-def git_commit(root: Path = ROOT) -> str | None:
-    """The checkout's commit, ``+dirty`` when the code differs from it (as :func:`benchmarks.common.git_commit`)."""
-    code = ["sb3_dcpu", "benchmarks/*.py", "zoo_hyperparams", "pyproject.toml", "setup.cfg"]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-        status = subprocess.run(
-            ["git", "status", "--porcelain", "--", *code], cwd=root, capture_output=True, text=True, check=True
-        )
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return commit.stdout.strip() + ("+dirty" if status.stdout.strip() else "")
-
-
-def code_version(root: Path = ROOT) -> str | None:
-    """The code version, computed as :func:`benchmarks.common.code_version` does (a test checks they agree)."""
-    try:
-        listed = subprocess.run(
-            ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard", "--", *CODE],
-            cwd=root,
-            capture_output=True,
-            check=True,
-        )
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    digest = hashlib.sha1()
-    for name in sorted(set(listed.stdout.decode().split("\0")) - {""}):
-        path = root / name
-        if not (path.is_file() or path.is_symlink()):
-            continue
-        data = os.readlink(path).encode() if path.is_symlink() else path.read_bytes()
-        blob = hashlib.sha1(b"blob %d\0" % len(data) + data).hexdigest()
-        digest.update(f"{blob} {name}\n".encode())
-    return digest.hexdigest()
-
-
-def run_info(argv: list[str], torch_threads: int) -> dict[str, Any]:
-    """The exact command, the machine, the versions and the commit, as sample_efficiency's invocations hold them."""
-    return {
-        "command": " ".join(["python -m benchmarks.mbrl_mbpo", *(shlex.quote(a) for a in argv)]),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "machine": {
-            "platform": platform.platform(),
-            "cpu": cpu_model(),
-            "logical_cpus": os.cpu_count(),
-            "torch_threads": torch_threads,
-            "python": platform.python_version(),
-        },
-        "versions": versions(),
-        "commit": git_commit(),
-        "code_version": code_version(),
     }
 
 
@@ -554,12 +413,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(arguments)
     if args.threads:
         torch.set_num_threads(args.threads)
-    invocation = {**run_info(arguments, torch.get_num_threads()), "threads": args.threads}
+    invocation = {**run_info("benchmarks.mbrl_mbpo", arguments, PACKAGES), "threads": args.threads}
     experiment = args.experiment or f"{args.env}-{LABEL}"
     runs = [run_one(args, seed) for seed in args.seeds]
     protocol = eval_protocol(args.eval_freq, args.eval_episodes)
     result = result_file(
-        experiment, args.env, protocol, random_return(args.env, args.eval_episodes), invocation, runs, args.threshold
+        experiment, args.env, protocol, random_return(args.env, None, args.eval_episodes), invocation, runs, args.threshold
     )
     path = write_json(args.out_dir / f"{experiment}.json", result)
     print(f"wrote {path}")

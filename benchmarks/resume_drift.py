@@ -22,7 +22,8 @@ from typing import Any
 
 from benchmarks.algos import AlgoSpec
 from benchmarks.common import RESULTS, add_threads_argument, run_info, write_json
-from benchmarks.sample_efficiency import EVAL_SEED, run_one
+from benchmarks.protocol import eval_protocol
+from benchmarks.sample_efficiency import run_one
 
 
 def _in_a_fresh_process(job: dict[str, Any]) -> dict[str, Any]:
@@ -90,12 +91,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "algo": args.algo,
         "steps": args.steps,
         "stop_at": args.stop_at,
-        "protocol": {
-            "eval_freq": args.eval_freq,
-            "eval_episodes": args.eval_episodes,
-            "eval_seeds": [EVAL_SEED + i for i in range(args.eval_episodes)],
-            "deterministic": True,
-        },
+        "protocol": eval_protocol(args.eval_freq, args.eval_episodes),
         "invocations": [invocation],
         "runs": runs,
     }

@@ -25,11 +25,11 @@ would have been.
 """
 
 import argparse
+import functools
 import hashlib
 import json
 import multiprocessing
 import os
-import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -52,31 +52,21 @@ from benchmarks.common import (
     set_threads,
     write_json,
 )
+from benchmarks.protocol import Curve, eval_protocol, make_env, random_return
 from sb3_dcpu.persistence import atomic_write
 
-EVAL_SEED = 10_000
 
-
-def evaluate(policy: Any, env: gym.Env, episodes: int) -> list[float]:
-    """Undiscounted returns of ``policy(obs) -> action`` on the protocol's seeded episodes."""
-    returns = []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED + episode)
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(policy(obs))
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
-    return returns
-
-
-class EvalEvery(BaseCallback):
+class EvalEvery(Curve, BaseCallback):
     """
-    Evaluate every ``freq`` real steps; record steps, mean return and training seconds so far.
+    SB3's callback of the :class:`~benchmarks.protocol.Curve` of a run: an evaluation every
+    ``freq`` real steps, and a checkpoint every ``checkpoint.freq``.
 
-    Each point is also printed as it is measured (after ``tag``), so that a run of hours shows
-    its progress and one that is interrupted leaves its curve in the log.
+    :param make_env: Makes the evaluation env.
+    :param freq: Real steps between evaluations.
+    :param episodes: Episodes per evaluation.
+    :param predict_kwargs: Given to ``predict`` besides ``deterministic=True`` (the planner's flag).
+    :param tag: What the printed points start with.
+    :param checkpoint: Where the run is saved, if it is.
     """
 
     def __init__(
@@ -88,20 +78,14 @@ class EvalEvery(BaseCallback):
         tag: str = "",
         checkpoint: "Checkpoint | None" = None,
     ) -> None:
-        super().__init__()
-        self.env = make_env()
-        self.tag = tag
+        BaseCallback.__init__(self)
+        Curve.__init__(self, make_env(), episodes, tag)
         self.predict_kwargs = predict_kwargs or {}
         self.freq = freq
-        self.episodes = episodes
         self.checkpoint = checkpoint
-        self.points: list[dict[str, float]] = []
-        self.eval_seconds = 0.0
-        self.start = 0.0
-        self.earlier_seconds = 0.0  # training seconds of the sittings before this one
 
     def _on_training_start(self) -> None:
-        self.start = time.perf_counter() - self.earlier_seconds
+        self.start_clock()
         if not self.points:  # a resumed run has its evaluation at this step already
             self._evaluate()
 
@@ -112,32 +96,11 @@ class EvalEvery(BaseCallback):
             self.checkpoint.save(self.model, self)
         return True
 
-    def train_seconds(self) -> float:
-        return time.perf_counter() - self.start - self.eval_seconds
-
     def _evaluate(self) -> None:
-        started = time.perf_counter()
-
-        def act(obs: np.ndarray) -> np.ndarray:
-            return self.model.predict(obs, deterministic=True, **self.predict_kwargs)[0]
-
         # Before the first model fit a planner has nothing to plan with: the policy acts.
         fitted = getattr(getattr(self.model, "dynamics", None), "fitted", True)
-        returns = evaluate(
-            act if bool(fitted) else lambda obs: self.model.predict(obs, deterministic=True)[0], self.env, self.episodes
-        )
-        point = {
-            "steps": int(self.num_timesteps),
-            "return": float(np.mean(returns)),
-            "return_std": float(np.std(returns)),
-            "train_seconds": started - self.start - self.eval_seconds,
-        }
-        self.eval_seconds += time.perf_counter() - started
-        self.points.append(point)
-        print(
-            f"{self.tag}: return {point['return']:.1f} at {point['steps']} steps, {point['train_seconds']:.0f} s",
-            flush=True,
-        )
+        kwargs = self.predict_kwargs if bool(fitted) else {}
+        self.evaluate(lambda obs: self.model.predict(obs, deterministic=True, **kwargs)[0], self.num_timesteps)
 
 
 class Checkpoint:
@@ -189,32 +152,25 @@ class Checkpoint:
         return model
 
 
-def make_env_factory(env_id: str, max_episode_steps: int | None) -> Any:
-    def make() -> gym.Env:
-        return gym.make(env_id, max_episode_steps=max_episode_steps) if max_episode_steps else gym.make(env_id)
-
-    return make
-
-
 def run_one(job: dict[str, Any]) -> dict[str, Any]:
     """Train one (algorithm, seed) pair with periodic evaluations; return its record."""
     set_threads(job["threads"])
     spec = AlgoSpec.parse(job["spec"])
     budget = spec.steps or job["steps"]
     algo_class, kwargs, source = hyperparameters(spec, job["env"], budget)
-    make_env = make_env_factory(job["env"], job["max_episode_steps"])
+    make = functools.partial(make_env, job["env"], job["max_episode_steps"])
     checkpoint = Checkpoint.for_job(job)
     evaluator = EvalEvery(
-        make_env,
+        make,
         job["eval_freq"],
         job["eval_episodes"],
         {"use_planner": True} if spec.eval_planner else None,
         tag=f"{spec.label} seed {job['seed']}",
         checkpoint=checkpoint,
     )
-    model = checkpoint.restore(algo_class, make_env(), evaluator) if checkpoint and job.get("resume") else None
+    model = checkpoint.restore(algo_class, make(), evaluator) if checkpoint and job.get("resume") else None
     if model is None:
-        model = algo_class("MlpPolicy", make_env(), seed=job["seed"], **kwargs)
+        model = algo_class("MlpPolicy", make(), seed=job["seed"], **kwargs)
     else:
         print(f"{spec.label} seed {job['seed']}: resumed at {model.num_timesteps} steps", flush=True)
     remaining = budget - model.num_timesteps
@@ -250,12 +206,6 @@ def _pin_to_core(cores: Any) -> None:
     # Each worker takes one core of its own, so that parallel runs do not share one.
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {cores.get()})
-
-
-def random_return(env_id: str, max_episode_steps: int | None, episodes: int) -> float:
-    env = make_env_factory(env_id, max_episode_steps)()
-    env.action_space.seed(EVAL_SEED)
-    return float(np.mean(evaluate(lambda _: env.action_space.sample(), env, episodes)))
 
 
 def plot(result: dict[str, Any], path: Path) -> Path:
@@ -362,12 +312,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         AlgoSpec.parse(spec)  # a typo fails here, before hours of runs
     experiment = args.experiment or args.env
     path = args.out_dir / f"{experiment}.json"
-    protocol = {
-        "eval_freq": args.eval_freq,
-        "eval_episodes": args.eval_episodes,
-        "eval_seeds": [EVAL_SEED + i for i in range(args.eval_episodes)],
-        "deterministic": True,
-    }
+    protocol = eval_protocol(args.eval_freq, args.eval_episodes)
     if args.append:  # refused here, not after hours of runs
         appendable(path, args.env, protocol, invocation["code_version"])
     jobs = [

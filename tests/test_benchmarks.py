@@ -7,6 +7,7 @@ import itertools
 import json
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -420,37 +421,16 @@ def test_fingerprints_compare_two_checkouts(tmp_path: Path) -> None:
 
 def test_mbrl_mbpo_evaluates_and_records_as_sample_efficiency_does(tmp_path: Path) -> None:
     """mbrl-lib's MBPO runs in its own venv: its protocol and JSON are checked here, without mbrl."""
-    # It imports nothing of this project's venv at module level: numpy, gymnasium and the standard library.
-    tree = ast.parse(Path(mbrl_mbpo.__file__).read_text())
-    imported = {
-        (alias.name if isinstance(node, ast.Import) else node.module or "").partition(".")[0]
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Import | ast.ImportFrom)
-        for alias in node.names
-    }
-    assert not imported & {"sb3_dcpu", "stable_baselines3", "sb3_contrib", "benchmarks", "yaml"}, imported
-    assert {"mbrl", "torch", "omegaconf", "hydra"} <= imported
-    top_level = {
-        alias.name.partition(".")[0] for node in tree.body if isinstance(node, ast.Import | ast.ImportFrom) for alias in (
-            [ast.alias(node.module or "")] if isinstance(node, ast.ImportFrom) else node.names
-        )
-    }  # fmt: skip
-    assert top_level - set(__import__("sys").stdlib_module_names) == {"gymnasium", "numpy"}
-
-    # The same episodes and returns as sample_efficiency's for a fixed policy, and the same random baseline.
-    assert mbrl_mbpo.EVAL_SEED == sample_efficiency.EVAL_SEED
+    # That venv has torch, yaml, numpy and gymnasium, not this project's packages: none may be imported.
+    probe = "import sys, benchmarks.mbrl_mbpo; print(sorted({m.split('.')[0] for m in sys.modules}))"
+    loaded = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert not set(ast.literal_eval(loaded.stdout)) & {"sb3_dcpu", "stable_baselines3", "sb3_contrib", "mbrl"}
 
     def policy(obs):  # a fixed, deterministic feedback policy
         return -obs[:1].clip(-2, 2)
 
-    env_id = "Pendulum-v1"
-    ours = mbrl_mbpo.evaluate(policy, gym.make(env_id), 2)
-    assert ours == sample_efficiency.evaluate(policy, gym.make(env_id), 2) and len(set(ours)) == 2
-    assert mbrl_mbpo.random_return(env_id, 2) == sample_efficiency.random_return(env_id, None, 2)
-    assert mbrl_mbpo.code_version() == common.code_version()
-
     # The evaluator's points: at 0, every eval_freq real steps, and at the end of the budget.
-    evaluator = mbrl_mbpo.Evaluator(policy, gym.make(env_id), freq=2, episodes=1, tag="test")
+    evaluator = mbrl_mbpo.Evaluator(policy, gym.make("Pendulum-v1"), freq=2, episodes=1, tag="test")
     evaluator.start_clock()
     for steps in range(1, 6):
         evaluator.step(steps)
@@ -464,13 +444,11 @@ def test_mbrl_mbpo_evaluates_and_records_as_sample_efficiency_does(tmp_path: Pat
         "label", "algo", "seed", "steps", "hyperparameters", "hyperparameter_source", "torch_threads", "cpu_affinity",
         "train_seconds", "points",
     }  # fmt: skip
-    invocation = mbrl_mbpo.run_info(["--env", env_id], 1)
-    assert set(invocation) >= {"command", "date", "machine", "versions", "commit", "code_version"}
+    invocation = common.run_info("benchmarks.mbrl_mbpo", ["--env", "Pendulum-v1"], mbrl_mbpo.PACKAGES)
     assert invocation["versions"]["mbrl"] == "not installed"  # this venv has no mbrl: recorded, not guessed
     protocol = mbrl_mbpo.eval_protocol(2, 1)
-    assert protocol == {"eval_freq": 2, "eval_episodes": 1, "eval_seeds": [10_000], "deterministic": True}
-    result = mbrl_mbpo.result_file("mbpo", env_id, protocol, -1000.0, invocation, [run], threshold=-1e9)
-    mbrl_mbpo.write_json(tmp_path / "mbpo.json", result)
+    result = mbrl_mbpo.result_file("mbpo", "Pendulum-v1", protocol, -1000.0, invocation, [run], threshold=-1e9)
+    common.write_json(tmp_path / "mbpo.json", result)
     table = report.report(tmp_path)
     # One seed: reached at step 0, after 0 s.
     assert "| `mbpo-mbrl-lib` | 0 | 5 | 0 | 0 |" in table
