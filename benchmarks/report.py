@@ -342,6 +342,16 @@ DCPU's ablations are DCPU's configuration with one change (`benchmarks/algos.py`
 compute: a system with one policy procedure takes twice the updates and model rollouts per
 iteration of each of DCPU's two.
 
+**Peers.** SB3's SAC and sb3-contrib's TQC and CrossQ run through
+`benchmarks/sample_efficiency.py`. mbrl-lib's MBPO runs in a venv of its own
+(`bash benchmarks/mbrl_env.sh` makes `.venv-mbrl`: mbrl 0.2.0 without its pins, with the
+project's gymnasium and MuJoCo and a Hydra that imports on Python 3.11), with mbrl-lib's own
+configs for HalfCheetah, Hopper and Walker2d on the v5 tasks, evaluated by the same protocol
+(`benchmarks/protocol.py`): `.venv-mbrl/bin/python -m benchmarks.mbrl_mbpo --env
+HalfCheetah-v5 --seeds 0 1 2 --steps 20000`. Its budget counts every real env step, its
+5,000 random exploration steps included. `greedy` is DCPU's code at MBPO's settings, a
+stand-in named for what it is.
+
 **An experiment is a file** of the benchmark's options in `benchmarks/experiments/`, named
 for its result file; each footer gives the command that reruns it. Runs are added to a
 result file (`--append`) only at the code version its runs were made at: a digest of
