@@ -95,6 +95,9 @@ def test_the_indexed_holdout_keeps_each_transition_in_its_split():
 def test_dcpu_fits_with_the_indexed_holdout(tiny_kwargs):
     from sb3_dcpu import DCPU
 
+    # Synchronous, so that the spy sees every fit (in the background a copy of the trainer fits,
+    # as test_background.py checks).
+    tiny_kwargs["model_kwargs"].update(background=False)
     model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
     trainer, holdouts = model.model_trainer, []
     fit = trainer.fit
