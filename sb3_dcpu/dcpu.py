@@ -424,6 +424,8 @@ class DCPU(OffPolicyAlgorithm):
             calibrate=model["calibrate"],
         )
         self._background_fit = BackgroundFit()
+        # Decided once per process, on the machine that runs the model (a loaded zip too).
+        self._fits_in_background = fits_in_background(model["background"])
 
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
@@ -514,6 +516,7 @@ class DCPU(OffPolicyAlgorithm):
             "dynamics",
             "model_trainer",
             "_background_fit",
+            "_fits_in_background",
             "local_trust_region",
             "conservative_trust_region",
             "local_learner",
@@ -918,7 +921,7 @@ class DCPU(OffPolicyAlgorithm):
         if not bool(self.dynamics.fitted):
             self._fit_dynamics()  # nothing to roll out yet: the first fit is not deferred
         elif due:
-            self._fit_dynamics(background=fits_in_background(self.model_kwargs["background"]))
+            self._fit_dynamics(background=self._fits_in_background)
         policy = self.policy
         policy.actor_prev.load_state_dict(policy.actor.state_dict())  # pi_{t-1}, frozen
         if self.exploration == "dcpu":
