@@ -53,7 +53,6 @@ and every random generator, which mbrl-lib has no single call for.
 """
 
 import argparse
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -64,7 +63,7 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.common import RESULTS, run_info, write_json
-from benchmarks.protocol import Curve, eval_protocol, random_return
+from benchmarks.protocol import Curve, eval_protocol, random_return, run_record
 
 LABEL = "mbpo-mbrl-lib"
 ALGO = "MBPO (mbrl-lib)"
@@ -125,28 +124,6 @@ class Evaluator(Curve):
         """The last point at the end of the budget, unless the last evaluation was there."""
         if self.points[-1]["steps"] != steps:
             self.evaluate(self.policy, steps)
-
-
-def run_record(
-    seed: int,
-    points: list[dict[str, float]],
-    hyperparameters: dict[str, Any],
-    source: str,
-    torch_threads: int,
-) -> dict[str, Any]:
-    """One run as sample_efficiency records it (its ``invocation`` index is set by :func:`result_file`)."""
-    return {
-        "label": LABEL,
-        "algo": ALGO,
-        "seed": seed,
-        "steps": int(points[-1]["steps"]),
-        "hyperparameters": {key: repr(value) for key, value in hyperparameters.items()},
-        "hyperparameter_source": source,
-        "torch_threads": torch_threads,
-        "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "train_seconds": points[-1]["train_seconds"],
-        "points": points,
-    }
 
 
 def result_file(
@@ -382,7 +359,7 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         f"{time.perf_counter() - started:.0f} s with evaluations)",
         flush=True,
     )
-    return run_record(seed, evaluator.points, flat_hyperparameters(cfg), source, torch.get_num_threads())
+    return run_record(LABEL, ALGO, seed, evaluator.points, flat_hyperparameters(cfg), source, torch.get_num_threads())
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -4,6 +4,7 @@ Only the standard library, numpy and gymnasium: mbrl-lib's runner (``benchmarks.
 imports it from a venv without this project's packages.
 """
 
+import os
 import time
 from collections.abc import Callable
 from typing import Any
@@ -41,6 +42,30 @@ def eval_protocol(eval_freq: int, eval_episodes: int) -> dict[str, Any]:
         "eval_episodes": eval_episodes,
         "eval_seeds": [EVAL_SEED + i for i in range(eval_episodes)],
         "deterministic": True,
+    }
+
+
+def run_record(
+    label: str,
+    algo: str,
+    seed: int,
+    points: list[dict[str, float]],
+    hyperparameters: dict[str, Any],
+    source: str,
+    torch_threads: int,
+) -> dict[str, Any]:
+    """One run of a sample-efficiency result: its curve ``points`` (the last at the end of the budget) and provenance."""
+    return {
+        "label": label,
+        "algo": algo,
+        "seed": seed,
+        "steps": int(points[-1]["steps"]),
+        "hyperparameters": {key: repr(value) for key, value in hyperparameters.items()},
+        "hyperparameter_source": source,
+        "torch_threads": torch_threads,
+        "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "train_seconds": points[-1]["train_seconds"],
+        "points": points,
     }
 
 

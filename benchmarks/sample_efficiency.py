@@ -52,7 +52,7 @@ from benchmarks.common import (
     set_threads,
     write_json,
 )
-from benchmarks.protocol import Curve, eval_protocol, make_env, random_return
+from benchmarks.protocol import Curve, eval_protocol, make_env, random_return, run_record
 from sb3_dcpu.persistence import atomic_write
 
 
@@ -178,18 +178,7 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         model.learn(remaining, callback=evaluator, reset_num_timesteps=False)
     if evaluator.points[-1]["steps"] != model.num_timesteps:  # the last point at the end of the budget
         evaluator._evaluate()
-    record = {
-        "label": spec.label,
-        "algo": algo_class.__name__,
-        "seed": job["seed"],
-        "steps": int(model.num_timesteps),
-        "hyperparameters": {key: repr(value) for key, value in kwargs.items()},
-        "hyperparameter_source": source,
-        "torch_threads": th.get_num_threads(),
-        "cpu_affinity": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "train_seconds": evaluator.points[-1]["train_seconds"],
-        "points": evaluator.points,
-    }
+    record = run_record(spec.label, algo_class.__name__, job["seed"], evaluator.points, kwargs, source, th.get_num_threads())
     timings = getattr(model, "timings", None)
     if timings:
         record["timings"] = dict(timings)

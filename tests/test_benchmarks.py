@@ -439,7 +439,9 @@ def test_mbrl_mbpo_evaluates_and_records_as_sample_efficiency_does(tmp_path: Pat
     assert len({p["return"] for p in evaluator.points}) == 1  # the same fixed policy on the same episodes
     assert all(p["train_seconds"] >= 0 for p in evaluator.points)
 
-    run = mbrl_mbpo.run_record(0, evaluator.points, {"overrides.num_elites": 5}, "mbrl-lib's files", 1)
+    run = mbrl_mbpo.run_record(
+        mbrl_mbpo.LABEL, mbrl_mbpo.ALGO, 0, evaluator.points, {"overrides.num_elites": 5}, "mbrl-lib's files", 1
+    )
     assert set(run) == {
         "label", "algo", "seed", "steps", "hyperparameters", "hyperparameter_source", "torch_threads", "cpu_affinity",
         "train_seconds", "points",
