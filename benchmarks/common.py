@@ -9,6 +9,7 @@ import platform
 import shlex
 import subprocess
 import sys
+from collections.abc import Callable
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
@@ -168,12 +169,23 @@ def code_version(root: Path = ROOT) -> str | None:
     return digest.hexdigest()
 
 
-def write_json(path: Path, data: dict[str, Any]) -> Path:
+def replace_atomically(path: Path, write: Callable[[Path], Any]) -> Path:
+    """
+    Write ``path`` through ``write(temporary_path)`` and rename it into place: a crash or a
+    kill mid-write leaves the previous file, not half of a new one.
+
+    :param path: The file to write.
+    :param write: Writes the whole file to the path it is given.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)  # a crash mid-write leaves the previous file, not half a JSON
+    write(tmp)
+    os.replace(tmp, path)
     return path
+
+
+def write_json(path: Path, data: dict[str, Any]) -> Path:
+    return replace_atomically(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2)))
 
 
 def pyplot() -> Any:

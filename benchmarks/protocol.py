@@ -104,6 +104,21 @@ class Curve:
     def train_seconds(self) -> float:
         return time.perf_counter() - self.start - self.eval_seconds
 
+    def curve_state(self) -> dict[str, Any]:
+        """The points and the seconds so far, for a checkpoint: :meth:`restore_curve` continues from them."""
+        return {"points": self.points, "train_seconds": self.train_seconds(), "eval_seconds": self.eval_seconds}
+
+    def restore_curve(self, state: dict[str, Any]) -> None:
+        """
+        Continue from a :meth:`curve_state`: its points, and the clock at its training seconds
+        once :meth:`start_clock` starts this sitting.
+
+        :param state: What :meth:`curve_state` returned in an earlier sitting.
+        """
+        self.points = list(state["points"])
+        self.earlier_seconds = state["train_seconds"]
+        self.eval_seconds = 0.0  # the earlier sittings' are out of earlier_seconds already
+
     def evaluate(self, policy: Callable[[Any], Any], steps: int) -> None:
         """Add the point of ``policy`` after ``steps`` real steps; its seconds are not training's."""
         started = time.perf_counter()

@@ -128,12 +128,7 @@ class Checkpoint:
         self.folder.mkdir(parents=True, exist_ok=True)
         model.save(self.folder / "model.zip")
         model.save_replay_buffer(self.folder / "replay_buffer.pkl")
-        curve = {
-            "steps": int(model.num_timesteps),
-            "points": evaluator.points,
-            "train_seconds": evaluator.train_seconds(),
-            "eval_seconds": evaluator.eval_seconds,
-        }
+        curve = {"steps": int(model.num_timesteps), **evaluator.curve_state()}
         atomic_write(self.folder / "curve.json", lambda tmp: tmp.write_text(json.dumps(curve)))
 
     def restore(self, algo_class: type[BaseAlgorithm], env: gym.Env, evaluator: "EvalEvery") -> BaseAlgorithm | None:
@@ -146,9 +141,7 @@ class Checkpoint:
         model.load_replay_buffer(self.folder / "replay_buffer.pkl")
         if model.num_timesteps != curve["steps"]:
             raise ValueError(f"{self.folder}: the model is at {model.num_timesteps} steps, its curve at {curve['steps']}.")
-        evaluator.points = curve["points"]
-        evaluator.earlier_seconds = curve["train_seconds"]
-        evaluator.eval_seconds = 0.0  # the earlier sittings' are out of earlier_seconds already
+        evaluator.restore_curve(curve)
         return model
 
 

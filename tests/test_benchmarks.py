@@ -11,7 +11,9 @@ import sys
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import pytest
+import torch
 import yaml
 
 from benchmarks import (
@@ -455,3 +457,78 @@ def test_mbrl_mbpo_evaluates_and_records_as_sample_efficiency_does(tmp_path: Pat
     # One seed: reached at step 0, after 0 s.
     assert "| `mbpo-mbrl-lib` | 0 | 5 | 0 | 0 |" in table
     assert "python -m benchmarks.mbrl_mbpo --env Pendulum-v1" in table
+
+
+def test_mbrl_mbpo_checkpoint_options_are_validated() -> None:
+    with pytest.raises(SystemExit):
+        mbrl_mbpo.parse_args(["--resume"])  # nothing to resume from
+    assert mbrl_mbpo.checkpoint_epochs(None, 100) == 1  # the default: every epoch
+    assert mbrl_mbpo.checkpoint_epochs(300, 100) == 3
+    for bad in (250, 0, -100):
+        with pytest.raises(ValueError, match=rf"--checkpoint-freq={bad} .* Give a multiple of 100"):
+            mbrl_mbpo.checkpoint_epochs(bad, 100)
+
+
+def test_mbrl_mbpo_keeps_a_finished_run_for_its_own_settings_only(tmp_path: Path) -> None:
+    settings = {"overrides.rollout_schedule": (20, 150, 1, 1), "eval_freq": 1000}
+    checkpoint = mbrl_mbpo.Checkpoint.for_seed(tmp_path, "exp", 3, 1, settings)
+    assert checkpoint.folder == tmp_path / "exp" / "mbpo-mbrl-lib_seed3"
+    assert checkpoint.finished() is None
+    record = {"seed": 3, "points": [{"steps": 0, "return": -1.0}]}
+    checkpoint.finish(record)
+    # A later invocation with the same settings finds it (the tuple read back as a list is the same setting).
+    assert mbrl_mbpo.Checkpoint.for_seed(tmp_path, "exp", 3, 1, settings).finished() == record
+    other = mbrl_mbpo.Checkpoint.for_seed(tmp_path, "exp", 3, 1, {**settings, "eval_freq": 500})
+    with pytest.raises(ValueError, match=r"\(eval_freq differ\)"):
+        other.finished()
+    checkpoint.restart()  # a run started afresh: the earlier record is not returned for it
+    assert checkpoint.finished() is None
+
+
+def test_mbrl_mbpo_curve_continues_from_a_checkpoint(tmp_path: Path) -> None:
+    def policy(obs):
+        return -obs[:1].clip(-2, 2)
+
+    def evaluator():
+        return mbrl_mbpo.Evaluator(policy, gym.make("Pendulum-v1"), freq=2, episodes=1)
+
+    first = evaluator()
+    first.start_clock()
+    for steps in range(1, 5):
+        first.step(steps)
+    checkpoint = mbrl_mbpo.Checkpoint(tmp_path / "run", 1, {"eval_freq": 2})
+    saved = first.curve_state()
+    checkpoint.save({"curve": saved})
+    assert [path.name for path in checkpoint.folder.iterdir()] == ["state.pt"]  # no temporary file left
+    resumed = evaluator()
+    resumed.restore_curve(checkpoint.load()["curve"])
+    resumed.start_clock()  # no second point at step 0
+    for steps in range(5, 7):
+        resumed.step(steps)
+    resumed.finish(6)  # the last point is at 6 already
+    assert [p["steps"] for p in resumed.points] == [0, 2, 4, 6]
+    times = [p["train_seconds"] for p in resumed.points]
+    assert times == sorted(times) and times[-1] >= saved["train_seconds"]  # the clock goes on from the saved seconds
+    with pytest.raises(ValueError, match="other settings"):
+        mbrl_mbpo.Checkpoint(tmp_path / "run", 1, {"eval_freq": 4}).load()
+
+
+def test_mbrl_mbpo_puts_every_generator_back() -> None:
+    env = gym.make("Pendulum-v1")
+    env.reset(seed=0)
+    generator = torch.Generator().manual_seed(0)
+
+    def draws():
+        return (
+            np.random.random(),
+            torch.rand(1).item(),
+            torch.rand(1, generator=generator).item(),
+            env.reset()[0].tolist(),
+            env.action_space.sample().tolist(),
+            env.observation_space.sample().tolist(),
+        )
+
+    states = mbrl_mbpo.rng_states(env, generator)
+    expected = draws()
+    mbrl_mbpo.restore_rng_states(states, env, generator)
+    assert draws() == expected
