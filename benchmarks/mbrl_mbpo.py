@@ -34,11 +34,16 @@ from the same public pieces (``create_one_dim_tr_model``, ``create_replay_buffer
 ``rollout_model_and_populate_sac_buffer``, ``maybe_replace_sac_buffer``, ``SACAgent``) in
 the same order, because ``train`` has no hook to evaluate every N steps. It differs in what
 does not touch learning: mbrl-lib's own end-of-epoch evaluation (one episode, saving the
-best ``sac.pth``), its logger and the model/data saves are left out (deterministic actions
-draw no random numbers, so leaving them out changes no update), and the steps are counted as
+best ``sac.pth``), its logger and the model/data saves are left out, and the steps are counted as
 real env steps from the first one: mbrl-lib's ``num_steps`` does not count the
 ``initial_exploration_steps`` its agent takes before the loop, ``--steps`` here does (and
 evaluations fall in that phase too), so that the budget means what it means for DCPU and SAC.
+mbrl-lib's deterministic action still draws from torch's global generator
+(``GaussianPolicy.sample``), so every evaluation runs on a forked generator: training draws
+the same numbers whatever ``--eval-freq`` and ``--eval-episodes`` are, as without evaluations
+(mbrl-lib's own end-of-epoch episode draws them from training's stream). Checked with
+``--smoke`` on HalfCheetah-v5, seed 0: evaluations every 200 and every 300 steps give the same
+return at step 600, to the last bit.
 
 **The protocol** is :mod:`benchmarks.sample_efficiency`'s: deterministic actions (SAC's mean),
 ``--eval-episodes`` episodes on a separate eval env whose resets are seeded
@@ -145,6 +150,13 @@ class Evaluator(Curve):
         """Called after each real step with the number of real steps taken so far."""
         if steps % self.freq == 0:
             self.evaluate(self.policy, steps)
+
+    def evaluate(self, policy: Callable[[Any], Any], steps: int) -> None:
+        """The protocol's evaluation, on a forked torch generator (see the module docstring)."""
+        import torch
+
+        with torch.random.fork_rng():
+            super().evaluate(policy, steps)
 
     def finish(self, steps: int) -> None:
         """The last point at the end of the budget, unless the last evaluation was there."""
