@@ -205,6 +205,7 @@ RULES: dict[str, Rule] = {
     "ofu_sigma": one_of(*OFU_SIGMAS),
     "local_update": BOOL,
     "conservative_update": BOOL,
+    "hand_on_critics": BOOL,
     "eta1": TRUST_REGION,
     "eta2": TRUST_REGION,
     "eta2_alpha": POSITIVE,

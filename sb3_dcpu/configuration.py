@@ -31,6 +31,7 @@ SETTINGS = (
     "ofu_sigma",
     "local_update",
     "conservative_update",
+    "hand_on_critics",
     "eta1",
     "eta2",
     "eta2_alpha",

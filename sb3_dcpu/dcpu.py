@@ -158,6 +158,10 @@ class DCPU(OffPolicyAlgorithm):
         (conservative update only, from pi_{t-1}).
     :param conservative_update: Ablation of ``"dcpu"``: ``False`` skips the conservative
         exploration update (locally greedy update only; q_t is executed).
+    :param hand_on_critics: With both procedures, start each one's critic (its value network
+        with the ppo and bptt back ends) and entropy coefficient from the previous procedure's,
+        as its actor is: q_t's from pi_{t-1}'s, pi_t's from q_t's. ``False``: each procedure
+        keeps its own across iterations.
     :param eta1: Trust region of the locally greedy update, ``KL(q || pi_{t-1}) <= eta1``:
         a float, ``"adaptive"``, ``"lin_<start>_<end>"``, a callable of the progress
         remaining, a :class:`~sb3_dcpu.trust_regions.TrustRegion`, or ``None`` (no constraint).
@@ -296,6 +300,7 @@ class DCPU(OffPolicyAlgorithm):
         ofu_sigma: str = "epistemic",
         local_update: bool = True,
         conservative_update: bool = True,
+        hand_on_critics: bool = True,
         eta1: TrustRegionSpec = "auto",
         eta2: TrustRegionSpec = "auto",
         eta2_alpha: float = 1.0,
@@ -925,12 +930,19 @@ class DCPU(OffPolicyAlgorithm):
         policy = self.policy
         policy.actor_prev.load_state_dict(policy.actor.state_dict())  # pi_{t-1}, frozen
         if self.exploration == "dcpu":
+            # Each critic learns from where the critic of the policy its actor starts from is:
+            # a procedure's own critic lags its actor by the other procedure's updates.
+            hand_on_critics = self.hand_on_critics and self.local_update and self.conservative_update
             # Locally greedy update: q starts from pi_{t-1}, under the mean model.
             policy.hand_on(policy.actor, policy.actor_q)
             if self.local_update:
+                if hand_on_critics:
+                    self.local_learner.continue_from(self.conservative_learner)
                 self._improve(self.local_learner, "mean", gradient_steps, batch_size)
             # Conservative exploration update: pi starts from q_t, under the ensemble.
             policy.hand_on(policy.actor_q, policy.actor)
+            if hand_on_critics:
+                self.conservative_learner.continue_from(self.local_learner)
             mode, member = "ensemble", None
         elif self.exploration == "greedy":
             mode, member = "ensemble", None

@@ -21,9 +21,13 @@ class Snapshot:
             obj.detach().clone() if isinstance(obj, th.Tensor) else copy.deepcopy(obj.state_dict()) for obj in objects
         ]
 
-    def restore(self) -> None:
+    def restore(self, into: list[Any] | None = None) -> None:
+        """
+        Load the saved states back, into the objects they came from or into ``into``: objects of
+        the same kinds and shapes, one for each (a copy, so the two never share a tensor).
+        """
         with th.no_grad():
-            for obj, state in zip(self.objects, self.states, strict=True):
+            for obj, state in zip(self.objects if into is None else into, self.states, strict=True):
                 if isinstance(obj, th.Tensor):
                     obj.copy_(state)
                 else:

@@ -97,6 +97,45 @@ def test_procedures_hand_on_weights_and_adam_moments(tiny_kwargs):
         th.testing.assert_close(a, b)
 
 
+def _evaluation_state(learner) -> tuple[list[th.Tensor], list[th.Tensor]]:
+    """A learner's critic, target and alpha, and its critic's Adam moments (none before its first update)."""
+    tensors = [*learner.critic.parameters(), *learner.critic_target.parameters(), learner.log_ent_coef]
+    moments = learner.critic.optimizer.state_dict()["state"]
+    return [t.detach().clone() for t in tensors], [moments[k]["exp_avg"].clone() for k in sorted(moments)]
+
+
+@pytest.mark.parametrize("hand_on_critics", [True, False])
+@pytest.mark.parametrize("local_update", [True, False])
+def test_each_procedure_starts_from_the_previous_procedures_critic(tiny_kwargs, hand_on_critics, local_update):
+    """q_t's critic starts from pi_{t-1}'s and pi_t's from q_t's (weights, target, Adam moments, alpha), when both run."""
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, hand_on_critics=hand_on_critics, local_update=local_update, **tiny_kwargs)
+    model.learn(100)
+    starts = []
+    improve = model._improve
+
+    def spy(learner, *args, **kwargs):
+        other = model.conservative_learner if learner is model.local_learner else model.local_learner
+        starts.append((learner.name, _evaluation_state(learner), _evaluation_state(other)))
+        return improve(learner, *args, **kwargs)
+
+    model._improve = spy
+    model.learn(50, reset_num_timesteps=False)
+    assert [name for name, _, _ in starts] == ["local", "conservative"] * 2 if local_update else ["conservative"] * 2
+    handed_on = hand_on_critics and local_update
+    for _, (own, own_moments), (other, other_moments) in starts:
+        same = [th.equal(a, b) for a, b in zip(own, other, strict=True)]
+        if handed_on:
+            assert all(same) and own_moments and len(own_moments) == len(other_moments)
+            assert all(th.equal(a, b) for a, b in zip(own_moments, other_moments, strict=True))
+        else:
+            assert not any(same)
+    if handed_on:  # copies, not shared tensors: the next updates move one critic only
+        local, conservative = model.local_learner, model.conservative_learner
+        pairs = zip(local.critic.parameters(), conservative.critic.parameters(), strict=True)
+        assert not any(a.data_ptr() == b.data_ptr() for a, b in pairs)
+        assert not th.equal(next(local.critic.parameters()), next(conservative.critic.parameters()))
+
+
 @th.no_grad()
 def test_ofu_sigma_is_the_elites_spread_or_the_total_std():
     th.manual_seed(0)

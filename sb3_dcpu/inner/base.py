@@ -4,7 +4,7 @@ region and, for SAC and BPTT, the entropy bonus."""
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import torch as th
 from stable_baselines3.common.logger import Logger
@@ -13,7 +13,7 @@ from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.distributions import diag_gaussian_kl
 from sb3_dcpu.dynamics.model_env import ModelEnv
-from sb3_dcpu.guards import evaluating
+from sb3_dcpu.guards import Snapshot, evaluating
 from sb3_dcpu.rollouts import ModelBuffer, Rollouts, branched_rollouts
 from sb3_dcpu.trust_regions import TrustRegion
 
@@ -78,6 +78,24 @@ class InnerOptimizer:
 
     def forget(self) -> None:
         """Drop the model data kept from earlier iterations (PSRL, when it draws a new member)."""
+
+    def evaluation_state(self) -> list[Any]:
+        """
+        What this learner has learned about its actor's value besides the actor itself: its
+        value networks, their optimizers and the entropy coefficient (none for MPC distillation).
+        """
+        return []
+
+    def continue_from(self, previous: "InnerOptimizer") -> None:
+        """
+        Start this procedure's evaluation where ``previous``'s is, as its actor starts where the
+        previous procedure's actor is (``DCPU(hand_on_critics=True)``): q_t starts from pi_{t-1}
+        and is first valued with pi_{t-1}'s critic, pi_t starts from q_t and its critic from q_t's.
+        Each critic is still trained on its own procedure's model data before the actor uses it.
+
+        :param previous: The learner of the procedure that ran before this one, of the same back end.
+        """
+        Snapshot(previous.evaluation_state()).restore(into=self.evaluation_state())
 
     def _start_states(self, procedure: Procedure, length: int) -> th.Tensor:
         """``rollout_batch_size`` real states to start the procedure's ``length``-step model rollouts from."""
@@ -246,6 +264,12 @@ class EntropyRegularized(InnerOptimizer):
     def entropy_state(self) -> list[th.Tensor]:
         """The learned coefficient, if any (restored with the networks when an update diverges)."""
         return [] if self.log_ent_coef is None else [self.log_ent_coef]
+
+    def evaluation_state(self) -> list[Any]:
+        """The learned entropy coefficient and its optimizer, if it is learned."""
+        if self.log_ent_coef is None:
+            return []
+        return [self.log_ent_coef, self.ent_coef_optimizer]
 
     @property
     def ent_coef(self) -> th.Tensor:

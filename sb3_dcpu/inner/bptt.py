@@ -75,6 +75,10 @@ class ConstrainedBPTT(EntropyRegularized):
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [*super().optimizers, self.value_net.optimizer]
 
+    def evaluation_state(self) -> list[Any]:
+        """The value network, its optimizer and the entropy coefficient."""
+        return [self.value_net, self.value_net.optimizer, *super().evaluation_state()]
+
     def improve(self, procedure: Procedure) -> Improvement:
         """Its own states from a rollout of the actor, then gradient steps through the model, each from fresh real states."""
         rollouts = self._rollouts(procedure, self.horizon)

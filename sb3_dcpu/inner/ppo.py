@@ -67,6 +67,10 @@ class ConstrainedPPO(InnerOptimizer):
         return [self.actor.optimizer, self.value_net.optimizer]
 
     @th.no_grad()
+    def evaluation_state(self) -> list[Any]:
+        """The value network and its optimizer."""
+        return [self.value_net, self.value_net.optimizer]
+
     def advantages(self, trajectories: Trajectories) -> tuple[th.Tensor, th.Tensor]:
         """GAE advantages and value targets, ``[horizon, n]`` each; steps after a termination are masked out."""
         horizon, n = trajectories.rewards.shape

@@ -109,6 +109,10 @@ class ConstrainedSAC(EntropyRegularized):
 
         return sample
 
+    def evaluation_state(self) -> list[Any]:
+        """The critic, its target and optimizer, and the entropy coefficient."""
+        return [self.critic, self.critic_target, self.critic.optimizer, *super().evaluation_state()]
+
     def evaluated_networks(self) -> list[th.nn.Module]:
         """The critic, which :meth:`surrogate` evaluates."""
         return [self.critic]
