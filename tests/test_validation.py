@@ -83,6 +83,7 @@ BAD_VALUES = [
     ("ofu_beta", INF),
     ("local_update", 1),
     ("conservative_update", "yes"),
+    ("hand_on_critics", "yes"),
     ("eta1", -0.5),
     ("eta1", "lin_inf_0.1"),
     ("eta1", True),
