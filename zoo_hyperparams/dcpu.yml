@@ -23,7 +23,9 @@ Pendulum-v1:
 
 # MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
-# for the rest. Only InvertedPendulum is tuned by benchmark runs of ours.
+# for the rest. InvertedPendulum is tuned by benchmark runs of ours; the others take
+# 128-unit actors and critics and at most 1,000 minibatch steps per model fit, measured on
+# HalfCheetah only (`speed_halfcheetah`: a higher return at 10,000 steps in 0.6x the time).
 
 # InvertedPendulum-v5: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `inverted_pendulum_wallclock`).
 InvertedPendulum-v5:
@@ -43,6 +45,7 @@ InvertedPendulum-v5:
 Pusher-v5:
   n_timesteps: 30000
   policy: 'MlpPolicy'
+  policy_kwargs: "dict(net_arch=[128, 128])"
   normalize: false
   env_kwargs:
     max_episode_steps: 150
@@ -50,17 +53,20 @@ Pusher-v5:
   learning_rate: 1.0e-3
   model_kwargs:
     ensemble_size: 5
+    fit_steps: 1000
   model_train_freq: 250
   rollout_length: 1
 
 HalfCheetah-v5:
   n_timesteps: 100000
   policy: 'MlpPolicy'
+  policy_kwargs: "dict(net_arch=[128, 128])"
   normalize: false
   learning_starts: 5000
   learning_rate: 1.0e-3
   model_kwargs:
     ensemble_size: 5
+    fit_steps: 1000
   model_train_freq: 250
   rollout_length: 1
 
@@ -68,21 +74,25 @@ HalfCheetah-v5:
 Hopper-v5:
   n_timesteps: 100000
   policy: 'MlpPolicy'
+  policy_kwargs: "dict(net_arch=[128, 128])"
   normalize: false
   learning_starts: 5000
   learning_rate: 1.0e-3
   model_kwargs:
     ensemble_size: 5
+    fit_steps: 1000
   model_train_freq: 250
   rollout_length: [20000, 100000, 1, 15]
 
 Walker2d-v5:
   n_timesteps: 100000
   policy: 'MlpPolicy'
+  policy_kwargs: "dict(net_arch=[128, 128])"
   normalize: false
   learning_starts: 5000
   learning_rate: 1.0e-3
   model_kwargs:
     ensemble_size: 5
+    fit_steps: 1000
   model_train_freq: 250
   rollout_length: 1

@@ -66,11 +66,11 @@ class ConstrainedPPO(InnerOptimizer):
         """Optimizers whose learning rate follows the algorithm's schedule."""
         return [self.actor.optimizer, self.value_net.optimizer]
 
-    @th.no_grad()
     def evaluation_state(self) -> list[Any]:
         """The value network and its optimizer."""
         return [self.value_net, self.value_net.optimizer]
 
+    @th.no_grad()
     def advantages(self, trajectories: Trajectories) -> tuple[th.Tensor, th.Tensor]:
         """GAE advantages and value targets, ``[horizon, n]`` each; steps after a termination are masked out."""
         horizon, n = trajectories.rewards.shape
