@@ -136,6 +136,30 @@ def test_each_procedure_starts_from_the_previous_procedures_critic(tiny_kwargs, 
         assert not th.equal(next(local.critic.parameters()), next(conservative.critic.parameters()))
 
 
+@pytest.mark.parametrize("inner_optimizer", ["ppo", "bptt"])
+def test_each_procedure_starts_from_the_previous_procedures_value_network(tiny_kwargs, tiny_inner_kwargs, inner_optimizer):
+    """With the ppo and bptt back ends the value network is what is handed on."""
+    model = DCPU(
+        "MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer=inner_optimizer, inner_kwargs=tiny_inner_kwargs[inner_optimizer],
+        **tiny_kwargs,
+    )  # fmt: skip
+    model.learn(100)
+    starts = []
+    improve = model._improve
+
+    def spy(learner, *args, **kwargs):
+        other = model.conservative_learner if learner is model.local_learner else model.local_learner
+        own, theirs = (list(map(th.clone, one.value_net.parameters())) for one in (learner, other))
+        starts.append(all(th.equal(a, b) for a, b in zip(own, theirs, strict=True)))
+        return improve(learner, *args, **kwargs)
+
+    model._improve = spy
+    model.learn(50, reset_num_timesteps=False)
+    assert starts == [True] * 4
+    local, conservative = model.local_learner.value_net, model.conservative_learner.value_net
+    assert not th.equal(next(local.parameters()), next(conservative.parameters()))
+
+
 @th.no_grad()
 def test_ofu_sigma_is_the_elites_spread_or_the_total_std():
     th.manual_seed(0)
