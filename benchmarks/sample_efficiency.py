@@ -48,12 +48,12 @@ from benchmarks.common import (
     add_threads_argument,
     parse_with_config,
     pyplot,
+    replace_atomically,
     run_info,
     set_threads,
     write_json,
 )
 from benchmarks.protocol import Curve, eval_protocol, make_env, random_return, run_record
-from sb3_dcpu.persistence import atomic_write
 
 
 class EvalEvery(Curve, BaseCallback):
@@ -129,7 +129,7 @@ class Checkpoint:
         model.save(self.folder / "model.zip")
         model.save_replay_buffer(self.folder / "replay_buffer.pkl")
         curve = {"steps": int(model.num_timesteps), **evaluator.curve_state()}
-        atomic_write(self.folder / "curve.json", lambda tmp: tmp.write_text(json.dumps(curve)))
+        replace_atomically(self.folder / "curve.json", lambda tmp: tmp.write_text(json.dumps(curve)))
 
     def restore(self, algo_class: type[BaseAlgorithm], env: gym.Env, evaluator: "EvalEvery") -> BaseAlgorithm | None:
         """The saved model with its replay buffer, the evaluator back at its saved curve; ``None`` if nothing is saved."""
@@ -190,26 +190,33 @@ def _pin_to_core(cores: Any) -> None:
         os.sched_setaffinity(0, {cores.get()})
 
 
+def time_unit(result: dict[str, Any]) -> tuple[float, str]:
+    """Seconds per unit and the unit name of the wall-clock axis: hours once a run takes more than two."""
+    longest = max(run["points"][-1]["train_seconds"] for run in result["runs"])
+    return (3600.0, "hours") if longest > 7200 else (1.0, "seconds")
+
+
 def plot(result: dict[str, Any], path: Path) -> Path:
-    """Mean and min-max band over seeds, against real env steps and against training seconds."""
+    """Mean and min-max band over seeds, against real env steps and against training time (hours past two)."""
     plt = pyplot()
     labels = list(dict.fromkeys(run["label"] for run in result["runs"]))
     # The legend goes below both plots, one line per curve: the specs are too long to sit beside them.
     legend_height = 0.16 * (len(labels) + 1)
     fig, (by_steps, by_time) = plt.subplots(1, 2, figsize=(11, 4 + legend_height))
     colors = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
+    scale, unit = time_unit(result)
     for index, label in enumerate(labels):
         runs = [run for run in result["runs"] if run["label"] == label]
         n = min(len(run["points"]) for run in runs)
         returns = np.array([[p["return"] for p in run["points"][:n]] for run in runs])
         steps = np.array([p["steps"] for p in runs[0]["points"][:n]])
-        seconds = np.array([[p["train_seconds"] for p in run["points"][:n]] for run in runs]).mean(axis=0)
+        seconds = np.array([[p["train_seconds"] for p in run["points"][:n]] for run in runs]).mean(axis=0) / scale
         name = f"{label} ({len(runs)} seeds)"
         for ax, x in ((by_steps, steps), (by_time, seconds)):
             color = colors(index)
             ax.plot(x, returns.mean(axis=0), label=name, color=color)
             ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), color=color, alpha=0.2)
-    for ax, xlabel in ((by_steps, "real env steps"), (by_time, "training wall-clock seconds (mean over seeds)")):
+    for ax, xlabel in ((by_steps, "real env steps"), (by_time, f"training wall-clock {unit} (mean over seeds)")):
         if result.get("threshold") is not None:
             ax.axhline(result["threshold"], color="gray", linestyle="--", linewidth=1)
         ax.axhline(result["random_return"], color="black", linestyle=":", linewidth=1, label="random policy")

@@ -148,6 +148,13 @@ def test_sample_efficiency_writes_results_the_report_reads(
     assert appended["invocations"][1]["code_version"] == common.code_version()
 
 
+@pytest.mark.parametrize(("longest", "unit"), [(7200.0, "seconds"), (7201.0, "hours")])
+def test_the_wall_clock_axis_is_in_hours_once_a_run_takes_more_than_two(longest: float, unit: str) -> None:
+    runs = [{"points": [{"train_seconds": 0.0}, {"train_seconds": seconds}]} for seconds in (10.0, longest)]
+    scale, name = sample_efficiency.time_unit({"runs": runs})
+    assert name == unit and longest / scale == (longest / 3600 if unit == "hours" else longest)
+
+
 def test_an_experiment_file_is_the_command_line_it_names(tmp_path: Path) -> None:
     config = tmp_path / "experiment.yml"
     config.write_text(
