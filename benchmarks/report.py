@@ -75,8 +75,28 @@ def summarize(result: dict[str, Any]) -> list[dict[str, Any]]:
             largest, fraction = zip(*(monotonicity(run["points"], threshold) for run in runs), strict=True)
             row["largest_drop"] = [value for value in largest if not math.isnan(value)]
             row["drop_fraction"] = list(fraction)
+        if all("trust_region" in run for run in runs):
+            row["trust_region"] = _trust_region_cells(runs)
         rows.append(row)
     return rows
+
+
+def _trust_region_cells(runs: list[dict[str, Any]]) -> tuple[str, str]:
+    """
+    Over a label's seeds, per constrained procedure (local / conservative): the median fraction
+    of its active iterations that end at 0.5 eta or more, and how many policies went past eta.
+    """
+    in_band, past = [], []
+    for procedure in ("local", "conservative"):
+        summaries = [run["trust_region"][procedure] for run in runs]
+        if not any(summary["constrained"] for summary in summaries):
+            in_band.append("–")
+            past.append("–")
+            continue
+        fractions = [summary["active_in_band"] for summary in summaries if summary.get("active_in_band") is not None]
+        in_band.append(f"{np.median(fractions):.2f}" if fractions else "never active")
+        past.append(str(sum(summary["over_eta"] for summary in summaries if summary["constrained"])))
+    return " / ".join(in_band), " / ".join(past)
 
 
 def sample_efficiency_table(result: dict[str, Any]) -> str:
@@ -97,6 +117,9 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
     header += ["final return", "env steps / s"]
     if threshold is not None:
         header += [f"largest drop after ≥ {threshold:g}", "evaluations that drop"]
+    trust_regions = any("trust_region" in row for row in rows)
+    if trust_regions:
+        header += ["active trust regions ending ≥ 0.5 η (local / cons.)", "policies past η (local / cons.)"]
     lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
         cells = [f"`{row['label']}`", " ".join(map(str, row["seeds"])), str(row["budget"])]
@@ -111,6 +134,8 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
                 _median_range(row["largest_drop"], "{:.0f}") if row["largest_drop"] else "–",
                 _median_range(row["drop_fraction"], "{:.2f}"),
             ]
+        if trust_regions:
+            cells += list(row.get("trust_region", ("–", "–")))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

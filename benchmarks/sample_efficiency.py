@@ -8,7 +8,9 @@ run every ``--eval-freq`` real steps with a fixed protocol, and writes
 before any run: the deterministic policy, 5 episodes whose resets are seeded 10_000,
 10_001, ... (the same episodes for every algorithm and seed), on an env separate from the
 training env. Wall-clock time is training time: the time spent in evaluations is subtracted.
-A uniformly random policy is evaluated on the same episodes.
+A uniformly random policy is evaluated on the same episodes. A DCPU run's record also
+summarizes its trust regions (:func:`benchmarks.trust_region.summarize`, per procedure): how
+often the policy handed on went past eta, and how often an active trust region ended in band.
 
 ``--workers 2`` runs two runs at a time, each pinned to its own core with ``--threads``
 torch threads; the JSON records which. ``--append`` adds runs to an existing experiment
@@ -54,6 +56,9 @@ from benchmarks.common import (
     write_json,
 )
 from benchmarks.protocol import Curve, eval_protocol, make_env, random_return, run_record
+from benchmarks.trust_region import record_handed_on
+from benchmarks.trust_region import summarize as summarize_handed_on
+from sb3_dcpu import DCPU
 
 
 class EvalEvery(Curve, BaseCallback):
@@ -67,6 +72,9 @@ class EvalEvery(Curve, BaseCallback):
     :param predict_kwargs: Given to ``predict`` besides ``deterministic=True`` (the planner's flag).
     :param tag: What the printed points start with.
     :param checkpoint: Where the run is saved, if it is.
+
+    ``handed_on`` holds a DCPU run's trust-region records (:func:`benchmarks.trust_region.record_handed_on`),
+    saved with the curve so that a resumed run's summary covers all its iterations.
     """
 
     def __init__(
@@ -83,6 +91,7 @@ class EvalEvery(Curve, BaseCallback):
         self.predict_kwargs = predict_kwargs or {}
         self.freq = freq
         self.checkpoint = checkpoint
+        self.handed_on: dict[str, list[dict[str, Any]]] | None = None
 
     def _on_training_start(self) -> None:
         self.start_clock()
@@ -92,9 +101,19 @@ class EvalEvery(Curve, BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps % self.freq == 0:
             self._evaluate()
-        if self.checkpoint is not None and self.num_timesteps % self.checkpoint.freq == 0:
-            self.checkpoint.save(self.model, self)
         return True
+
+    # Saved where SB3 has stored the last step's transition and taken the training step due
+    # there (not in _on_step, which runs before both), so that a resumed run loses neither.
+    def _on_rollout_start(self) -> None:
+        self._save_if_due()
+
+    def _on_training_end(self) -> None:
+        self._save_if_due()
+
+    def _save_if_due(self) -> None:
+        if self.checkpoint is not None and self.num_timesteps >= self.checkpoint.next_save:
+            self.checkpoint.save(self.model, self)
 
     def _evaluate(self) -> None:
         # Before the first model fit a planner has nothing to plan with: the policy acts.
@@ -115,6 +134,12 @@ class Checkpoint:
     def __init__(self, folder: Path, freq: int) -> None:
         self.folder = folder
         self.freq = freq
+        self.saved_at = 0
+
+    @property
+    def next_save(self) -> int:
+        """The first step of the next interval: a rollout can end past a multiple of ``freq``."""
+        return (self.saved_at // self.freq + 1) * self.freq
 
     @classmethod
     def for_job(cls, job: dict[str, Any]) -> "Checkpoint | None":
@@ -128,8 +153,9 @@ class Checkpoint:
         self.folder.mkdir(parents=True, exist_ok=True)
         model.save(self.folder / "model.zip")
         model.save_replay_buffer(self.folder / "replay_buffer.pkl")
-        curve = {"steps": int(model.num_timesteps), **evaluator.curve_state()}
+        curve = {"steps": int(model.num_timesteps), **evaluator.curve_state(), "handed_on": evaluator.handed_on}
         replace_atomically(self.folder / "curve.json", lambda tmp: tmp.write_text(json.dumps(curve)))
+        self.saved_at = int(model.num_timesteps)
 
     def restore(self, algo_class: type[BaseAlgorithm], env: gym.Env, evaluator: "EvalEvery") -> BaseAlgorithm | None:
         """The saved model with its replay buffer, the evaluator back at its saved curve; ``None`` if nothing is saved."""
@@ -142,6 +168,8 @@ class Checkpoint:
         if model.num_timesteps != curve["steps"]:
             raise ValueError(f"{self.folder}: the model is at {model.num_timesteps} steps, its curve at {curve['steps']}.")
         evaluator.restore_curve(curve)
+        self.saved_at = curve["steps"]
+        evaluator.handed_on = curve.get("handed_on")
         return model
 
 
@@ -166,6 +194,11 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         model = algo_class("MlpPolicy", make(), seed=job["seed"], **kwargs)
     else:
         print(f"{spec.label} seed {job['seed']}: resumed at {model.num_timesteps} steps", flush=True)
+    if isinstance(model, DCPU):
+        earlier = evaluator.handed_on or {}
+        evaluator.handed_on = record_handed_on(model)
+        for name, rows in evaluator.handed_on.items():
+            rows[:0] = earlier.get(name, [])
     remaining = budget - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=evaluator, reset_num_timesteps=False)
@@ -175,6 +208,8 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     timings = getattr(model, "timings", None)
     if timings:
         record["timings"] = dict(timings)
+    if evaluator.handed_on is not None:
+        record["trust_region"] = {name: summarize_handed_on(rows) for name, rows in evaluator.handed_on.items()}
     last = evaluator.points[-1]
     print(
         f"{spec.label} seed {job['seed']}: return {last['return']:.1f} after {last['steps']} steps, "

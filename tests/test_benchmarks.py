@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from stable_baselines3.common.save_util import load_from_pkl
 
 from benchmarks import (
     common,
@@ -123,12 +124,19 @@ def test_sample_efficiency_writes_results_the_report_reads(
         assert all(p["train_seconds"] >= 0 for p in run["points"]) and run["torch_threads"] == 1
         if workers == 2:
             assert len(run["cpu_affinity"]) == 1  # pinned to one core
-    assert "model_fit" in next(run for run in result["runs"] if run["algo"] == "DCPU")["timings"]
+    dcpu_run = next(run for run in result["runs"] if run["algo"] == "DCPU")
+    assert "model_fit" in dcpu_run["timings"]
+    # Each constrained procedure's trust region, summarized per run (SAC's records have none).
+    for summary in dcpu_run["trust_region"].values():
+        assert summary["constrained"] == summary["iterations"] > 0 and summary["over_eta"] == 0
+    assert all("trust_region" not in run for run in result["runs"] if run["algo"] == "SAC")
     assert (tmp_path / "tiny.png").read_bytes()[:8] == PNG_SIGNATURE
 
     table = report.report(tmp_path)
     # Every run passes a threshold of -1e9 at its first evaluation: 0 steps.
     assert "`sac:learning_starts=50,batch_size=16`" in table and "| 0 1 | 100 | 0 [0–0] |" in table
+    sac_row = next(line for line in table.splitlines() if line.startswith("| `sac:"))
+    assert "policies past η (local / cons.)" in table and sac_row.endswith("| – | – |")
 
     # --append replaces a (label, seed) pair and keeps the others; this time the options are an
     # experiment file, with the seeds, the output folder and the workers given beside it.
@@ -386,9 +394,17 @@ def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: 
     monkeypatch.setattr(sample_efficiency.EvalEvery, "_on_step", killed_at_125)
     with pytest.raises(KeyboardInterrupt):
         sample_efficiency.main(argv)
+    # The checkpoint at 100 steps holds all 100 transitions (the 100th is stored after _on_step).
+    (saved,) = (tmp_path / "ckpt" / "stopped").glob("*_seed0/replay_buffer.pkl")  # DCPU's: SAC's run comes after
+    assert load_from_pkl(saved).size() == 100
     monkeypatch.setattr(sample_efficiency.EvalEvery, "_on_step", original)
     result = sample_efficiency.main([*argv, "--resume"])
     run = next(run for run in result["runs"] if run["algo"] == "DCPU")
+    # It trains as often as the run left alone: the iteration due at the checkpoint is not skipped.
+    whole = sample_efficiency.main([*argv[:-4], "--experiment", "whole"])
+    alone = next(run for run in whole["runs"] if run["algo"] == "DCPU")
+    for procedure in ("local", "conservative"):
+        assert run["trust_region"][procedure]["iterations"] == alone["trust_region"][procedure]["iterations"] > 0
     # The first sitting's curve up to its last checkpoint (100 steps), then the resumed steps: no point twice.
     assert [p["steps"] for p in run["points"]] == [0, 50, 100, 150] and run["steps"] == 150
     times = [p["train_seconds"] for p in run["points"]]
