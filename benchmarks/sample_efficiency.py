@@ -21,7 +21,8 @@ it refuses a file whose runs are of another code version
 ``--checkpoint-dir DIR`` saves each run every ``--checkpoint-freq`` steps (the model, its
 replay buffer and the evaluation curve so far, each written atomically), and ``--resume``
 continues every run from its checkpoint: a run longer than a sitting is stopped (or
-killed) and continued later, losing at most one checkpoint interval. A resumed run restarts
+killed) and continued later, losing at most one checkpoint interval. It refuses a
+checkpoint of another code version, so that the result file's commit is every sitting's. A resumed run restarts
 the episode it was in and draws new random numbers, so it is not bit for bit the run it
 would have been.
 """
@@ -127,13 +128,18 @@ class Checkpoint:
     Where one run is saved: ``model.zip``, ``replay_buffer.pkl`` and ``curve.json`` (the points,
     the seconds so far), the curve written last so that it never names a step the model lacks.
 
+    A run resumes only at the code version that saved it, since the result file records the
+    commit of its last sitting alone.
+
     :param folder: The run's own folder.
     :param freq: Real steps between saves.
+    :param version: The checkout's code version (:func:`benchmarks.common.code_version`).
     """
 
-    def __init__(self, folder: Path, freq: int) -> None:
+    def __init__(self, folder: Path, freq: int, version: str | None) -> None:
         self.folder = folder
         self.freq = freq
+        self.version = version
         self.saved_at = 0
 
     @property
@@ -147,13 +153,31 @@ class Checkpoint:
             return None
         # A spec can hold any character: the folder is named by its digest.
         digest = hashlib.sha1(job["spec"].encode()).hexdigest()[:12]
-        return cls(Path(job["checkpoint_dir"]) / f"{digest}_seed{job['seed']}", job["checkpoint_freq"])
+        return cls(Path(job["checkpoint_dir"]) / f"{digest}_seed{job['seed']}", job["checkpoint_freq"], job["code_version"])
+
+    def check_version(self) -> None:
+        """Refuse a saved run of another code version (or of one not recorded)."""
+        path = self.folder / "curve.json"
+        if not path.exists():
+            return
+        saved = json.loads(path.read_text()).get("code_version")
+        if saved is None or saved != self.version:
+            raise ValueError(
+                f"{self.folder} was saved by code version {saved or 'not recorded'}, this checkout is code version "
+                f"{self.version or 'unknown (not a git checkout)'}: resume it from the checkout that started it "
+                f"(git worktree add --detach DIR <its commit>), or delete the folder to start that run afresh."
+            )
 
     def save(self, model: BaseAlgorithm, evaluator: "EvalEvery") -> None:
         self.folder.mkdir(parents=True, exist_ok=True)
         model.save(self.folder / "model.zip")
         model.save_replay_buffer(self.folder / "replay_buffer.pkl")
-        curve = {"steps": int(model.num_timesteps), **evaluator.curve_state(), "handed_on": evaluator.handed_on}
+        curve = {
+            "steps": int(model.num_timesteps),
+            "code_version": self.version,
+            **evaluator.curve_state(),
+            "handed_on": evaluator.handed_on,
+        }
         replace_atomically(self.folder / "curve.json", lambda tmp: tmp.write_text(json.dumps(curve)))
         self.saved_at = int(model.num_timesteps)
 
@@ -352,10 +376,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "checkpoint_dir": None if args.checkpoint_dir is None else str(args.checkpoint_dir / experiment),
             "checkpoint_freq": args.checkpoint_freq,
             "resume": args.resume,
+            "code_version": invocation["code_version"],
         }
         for seed in args.seeds
         for spec in args.algos
     ]
+    if args.resume:  # refused here, not after hours of other runs
+        for job in jobs:
+            Checkpoint.for_job(job).check_version()
     if args.workers > 1:
         context = multiprocessing.get_context("spawn")
         cores = context.Manager().Queue()

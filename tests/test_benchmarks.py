@@ -412,6 +412,12 @@ def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: 
     # A run already at its budget is not trained again.
     again = sample_efficiency.main([*argv, "--resume"])
     assert [r["points"] for r in again["runs"]] == [r["points"] for r in result["runs"]]
+    # Another version of the code does not continue these runs: refused before any run starts.
+    info = sample_efficiency.run_info
+    monkeypatch.setattr(sample_efficiency, "run_info", lambda *a: {**info(*a), "code_version": "another"})
+    monkeypatch.setattr(sample_efficiency, "run_one", lambda job: pytest.fail("a run started"))
+    with pytest.raises(ValueError, match="this checkout is code version another"):
+        sample_efficiency.main([*argv, "--resume"])
 
 
 def test_resume_drift_compares_a_resumed_run_with_the_same_seed_left_alone(tmp_path: Path) -> None:
