@@ -83,12 +83,13 @@ def summarize(result: dict[str, Any]) -> list[dict[str, Any]]:
 
 def _trust_region_cells(runs: list[dict[str, Any]]) -> tuple[str, str]:
     """
-    Over a label's seeds, per constrained procedure (local / conservative): the median fraction
-    of its active iterations that end at 0.5 eta or more, and how many policies went past eta.
+    Over a label's seeds, per procedure (the local one, then the executed one: conservative,
+    or greedy/psrl/ofu): the median fraction of its active iterations that end at 0.5 eta or
+    more, and how many policies went past eta; "–" for a procedure with no trust region.
     """
     in_band, past = [], []
-    for procedure in ("local", "conservative"):
-        summaries = [run["trust_region"][procedure] for run in runs]
+    for slot in range(2):
+        summaries = [list(run["trust_region"].values())[slot] for run in runs]
         if not any(summary["constrained"] for summary in summaries):
             in_band.append("–")
             past.append("–")
@@ -119,7 +120,7 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
         header += [f"largest drop after ≥ {threshold:g}", "evaluations that drop"]
     trust_regions = any("trust_region" in row for row in rows)
     if trust_regions:
-        header += ["active trust regions ending ≥ 0.5 η (local / cons.)", "policies past η (local / cons.)"]
+        header += ["active trust regions ending ≥ 0.5 η (local / executed)", "policies past η (local / executed)"]
     lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
         cells = [f"`{row['label']}`", " ".join(map(str, row["seeds"])), str(row["budget"])]

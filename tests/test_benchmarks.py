@@ -136,7 +136,7 @@ def test_sample_efficiency_writes_results_the_report_reads(
     # Every run passes a threshold of -1e9 at its first evaluation: 0 steps.
     assert "`sac:learning_starts=50,batch_size=16`" in table and "| 0 1 | 100 | 0 [0–0] |" in table
     sac_row = next(line for line in table.splitlines() if line.startswith("| `sac:"))
-    assert "policies past η (local / cons.)" in table and sac_row.endswith("| – | – |")
+    assert "policies past η (local / executed)" in table and sac_row.endswith("| – | – |")
 
     # --append replaces a (label, seed) pair and keeps the others; this time the options are an
     # experiment file, with the seeds, the output folder and the workers given beside it.
