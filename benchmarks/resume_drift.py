@@ -72,6 +72,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 "checkpoint_dir": None,
                 "checkpoint_freq": args.stop_at,
                 "resume": False,
+                "code_version": invocation["code_version"],
             }
             whole = _in_a_fresh_process(job)
             sitting = {**job, "checkpoint_dir": checkpoints, "steps": args.stop_at}
