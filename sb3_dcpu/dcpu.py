@@ -176,9 +176,10 @@ class DCPU(OffPolicyAlgorithm):
     :param kl_backtracks: Steps of the line search that hands each constrained procedure's
         policy on: along the line from its reference to where the updates took it, a bisection
         finds the largest step whose KL on the procedure's own model states is at most eta (so
-        the bound holds and binds), and a step that lowers the SAC surrogate is halved until it
-        improves (TRPO's acceptance rule). ``0``: the Lagrangian alone (the authors' code), which
-        bounds the KL only on average. ``None``: 10.
+        the bound holds and binds), and a step that lowers the SAC surrogate is shortened by a
+        factor 0.8 until it improves (TRPO's acceptance rule, Spinning Up's backtracking).
+        ``0``: the Lagrangian alone (the authors' code), which bounds the KL only on average.
+        ``None``: 10.
     :param model_kwargs: Settings of the dynamics ensemble and its fits, by key (those left out
         at their defaults):
 

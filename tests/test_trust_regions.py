@@ -224,6 +224,30 @@ def test_line_search_accepts_only_a_step_that_improves_the_surrogate(tiny_kwargs
         assert step.fraction == 0.0 and step.improvement == 0.0 and _distance_to_reference(learner) == 0.0
 
 
+def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs):
+    """A surrogate that improves only up to 0.75 of the boundary's squared distance: one backtrack."""
+    from sb3_dcpu.inner.base import BACKTRACK_COEF
+
+    learner, obs = _perturbed_learner(tiny_kwargs)
+    moved = [p.detach().clone() for p in learner.actor.parameters()]
+    boundary = _without_surrogate(learner).enforce_trust_region(obs, bisections=10)
+    boundary_distance = _distance_to_reference(learner)
+    with th.no_grad():
+        for param, end in zip(learner.actor.parameters(), moved, strict=True):
+            param.copy_(end)
+
+    def surrogate(obs, noise):
+        distance = _distance_to_reference(learner)
+        return th.tensor(distance * (0.75 * boundary_distance - distance))
+
+    learner.surrogate = surrogate
+    step = learner.enforce_trust_region(obs, bisections=10)
+    assert step.backtracks == 1 and step.improvement > 0.0
+    assert step.fraction == pytest.approx(BACKTRACK_COEF * boundary.fraction)
+    # The KL grows about as the square of the step: one backtrack keeps it in band.
+    assert 0.5 * learner.trust_region.current_eta() <= step.kl < boundary.kl
+
+
 def test_sac_surrogate_compares_policies_on_the_same_draws(tiny_kwargs):
     learner, obs = _perturbed_learner(tiny_kwargs)
     noise = th.randn(obs.shape[0], 1)
@@ -257,5 +281,5 @@ def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs
         assert len(active) >= 3  # the run exercises the bound
         # The bisection ends on the boundary, unless the acceptance rule then cut a step that
         # lowered the surrogate (the benchmark counts how often that happens).
-        assert all(row["kl"] >= 0.9 * 0.005 for row in active if row["halvings"] == 0)
-        assert sum(row["halvings"] == 0 for row in active) >= 3
+        assert all(row["kl"] >= 0.9 * 0.005 for row in active if row["backtracks"] == 0)
+        assert sum(row["backtracks"] == 0 for row in active) >= 3

@@ -17,6 +17,13 @@ from sb3_dcpu.guards import Snapshot, evaluating
 from sb3_dcpu.rollouts import ModelBuffer, Rollouts, branched_rollouts
 from sb3_dcpu.trust_regions import TrustRegion
 
+BACKTRACK_COEF = 0.8
+"""
+Factor of each backtrack of the acceptance rule (Spinning Up's TRPO). The KL grows about as
+the square of the step, so a step cut on the boundary keeps 0.64 eta after one backtrack,
+where halving it (OpenAI baselines' TRPO) would leave eta / 4.
+"""
+
 
 @dataclass
 class Procedure:
@@ -139,10 +146,12 @@ class InnerOptimizer:
         started) to where its updates took them. If the full step leaves the trust region, a
         bisection of ``bisections`` steps finds the largest fraction of it whose KL is at most
         eta, so the policy handed on sits on the boundary, not far inside it. A step that does
-        not improve the surrogate is halved until it does, and dropped if it never does.
+        not improve the surrogate is shortened by the factor :data:`BACKTRACK_COEF` until it
+        does, and dropped if it never does.
 
         :param obs: The procedure's own states (its model rollouts), the KL is averaged over.
-        :param bisections: Steps of the bisection (and of the halving of a non-improving step).
+        :param bisections: Steps of the bisection, and at most as many backtracks of a
+            non-improving step.
         """
         ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
         noise = th.randn_like(ref_mean)  # the surrogate's draws, the same for every policy compared
@@ -185,18 +194,18 @@ class InnerOptimizer:
                 low, high = (middle, high) if kl() <= eta else (low, middle)
             fraction = low
             move(fraction)
-        improvement, halvings = 0.0, 0
+        improvement, backtracks = 0.0, 0
         if baseline is not None:
             improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
-            while improvement < 0 and halvings < bisections:
-                halvings += 1
-                fraction /= 2
+            while improvement < 0 and backtracks < bisections:
+                backtracks += 1
+                fraction *= BACKTRACK_COEF
                 move(fraction)
                 improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
             if improvement < 0:
                 fraction, improvement = 0.0, 0.0
                 move(0.0)
-        return TrustRegionStep(kl(), fraction, active, improvement, halvings)
+        return TrustRegionStep(kl(), fraction, active, improvement, backtracks)
 
 
 class TrustRegionStep(NamedTuple):
@@ -210,8 +219,8 @@ class TrustRegionStep(NamedTuple):
     """Whether the trust region was active: the procedure's full step went past eta."""
     improvement: float
     """Surrogate of the policy handed on minus the reference's (0 without a surrogate)."""
-    halvings: int
-    """How often the acceptance rule halved the step because it lowered the surrogate."""
+    backtracks: int
+    """How often the acceptance rule shortened the step because it lowered the surrogate."""
 
 
 class EntropyRegularized(InnerOptimizer):
