@@ -9,7 +9,8 @@
 # (eta1 = eta2 = 0.1, an ensemble of 5 deterministic members of five 200-unit Swish layers,
 # Adam with lr 1e-3); normalize is false because DCPU normalizes its model's inputs itself.
 
-# Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `backends_pendulum`, `pendulum_wallclock_xeon`).
+# Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `backends_pendulum`, `pendulum_wallclock_xeon`),
+# 10-step model rollouts, one elite member each (`rollouts_pendulum`: the fewest failed seeds and drops of 1, 3, 5 and 10).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
@@ -20,6 +21,7 @@ Pendulum-v1:
   learning_rate: 1.0e-3
   eta1: 0.1
   eta2: 0.1
+  rollout_length: 10
 
 # MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
