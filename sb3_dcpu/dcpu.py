@@ -176,8 +176,9 @@ class DCPU(OffPolicyAlgorithm):
     :param kl_backtracks: Steps of the line search that hands each constrained procedure's
         policy on: along the line from its reference to where the updates took it, a bisection
         finds the largest step whose KL on the procedure's own model states is at most eta (so
-        the bound holds and binds), and a step that lowers the SAC surrogate is shortened by a
-        factor 0.8 until it improves (TRPO's acceptance rule, Spinning Up's backtracking).
+        the bound holds and binds), and a step whose SAC surrogate falls short of the reference's
+        by more than one standard error is shortened by a factor 0.8 until it does not (TRPO's
+        acceptance rule read as a test, with Spinning Up's backtracking).
         ``0``: the Lagrangian alone (the authors' code), which bounds the KL only on average.
         ``None``: 10.
     :param model_kwargs: Settings of the dynamics ensemble and its fits, by key (those left out
@@ -862,6 +863,7 @@ class DCPU(OffPolicyAlgorithm):
             self.logger.record(f"{learner.name}/step_fraction", handed_on.fraction)
             self.logger.record(f"{learner.name}/tr_active", int(handed_on.active))
             self.logger.record(f"{learner.name}/improvement", handed_on.improvement)
+            self.logger.record(f"{learner.name}/improvement_se", handed_on.improvement_se)
         eta = learner.trust_region.current_eta()
         self.logger.record(f"{learner.name}/eta", float("nan") if eta is None else eta)
         if model_env.nonfinite:

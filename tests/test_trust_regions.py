@@ -248,13 +248,51 @@ def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs)
     assert 0.5 * learner.trust_region.current_eta() <= step.kl < boundary.kl
 
 
+@pytest.mark.parametrize("shortfall_in_se", [0.5, 2.0])
+def test_acceptance_rule_tolerates_a_shortfall_within_one_standard_error(tiny_kwargs, shortfall_in_se):
+    """Per-state differences of mean -shortfall_in_se standard errors at the boundary, a constant rise closer in."""
+    from sb3_dcpu.inner.base import ACCEPTANCE_Z
+
+    learner, obs = _perturbed_learner(tiny_kwargs)
+    moved = [p.detach().clone() for p in learner.actor.parameters()]
+    boundary = _without_surrogate(learner).enforce_trust_region(obs, bisections=10)
+    boundary_distance = _distance_to_reference(learner)
+    with th.no_grad():
+        for param, end in zip(learner.actor.parameters(), moved, strict=True):
+            param.copy_(end)
+    n = obs.shape[0]
+    spread = th.linspace(-1.0, 1.0, n)
+    spread = spread / spread.std()  # per-state noise of standard deviation 1: a standard error of n ** -0.5
+    shortfall = shortfall_in_se * ACCEPTANCE_Z / n**0.5
+
+    def surrogate(obs, noise):
+        distance = _distance_to_reference(learner)
+        if distance == 0.0:
+            return th.zeros(n)
+        if distance > 0.9 * boundary_distance:  # about the boundary: worse in the mean by the shortfall
+            return spread - shortfall
+        return th.full((n,), 1.0)
+
+    learner.surrogate = surrogate
+    step = learner.enforce_trust_region(obs, bisections=10)
+    assert step.kl <= learner.trust_region.current_eta()
+    if shortfall_in_se < 1.0:  # within the noise: the boundary step is kept
+        assert step.backtracks == 0 and step.fraction == pytest.approx(boundary.fraction)
+        assert step.improvement == pytest.approx(-shortfall, abs=1e-5)
+        assert step.improvement_se == pytest.approx(n**-0.5, rel=1e-3)
+    else:  # beyond it: backtracked into the region where the surrogate rises
+        assert step.backtracks == 1 and step.fraction == pytest.approx(0.8 * boundary.fraction)
+        assert step.improvement == pytest.approx(1.0) and step.improvement_se == pytest.approx(0.0, abs=1e-6)
+
+
 def test_sac_surrogate_compares_policies_on_the_same_draws(tiny_kwargs):
     learner, obs = _perturbed_learner(tiny_kwargs)
     noise = th.randn(obs.shape[0], 1)
     with th.no_grad():
         first, second = learner.surrogate(obs, noise), learner.surrogate(obs, noise)
         other = learner.surrogate(obs, th.randn(obs.shape[0], 1))
-    assert float(first) == float(second) and float(first) != float(other)
+    assert first.shape == (obs.shape[0],)  # one value per state: the acceptance rule's paired test needs them
+    assert th.equal(first, second) and not th.equal(first, other)
 
 
 def test_line_search_leaves_an_unconstrained_update_alone(tiny_kwargs):
@@ -270,16 +308,16 @@ def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs
     from sb3_dcpu import DCPU
 
     kwargs = {**tiny_kwargs, "gradient_steps": 20, "inner_kwargs": tiny_inner_kwargs[inner_optimizer]}
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer=inner_optimizer, eta1=0.005, eta2=0.005, **kwargs)
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer=inner_optimizer, eta1=0.003, eta2=0.003, **kwargs)
     records = record_handed_on(model)
     model.learn(400)
     for name in ("local", "conservative"):
         rows = records[name]
-        assert len(rows) == 14 and all(row["eta"] == 0.005 for row in rows)
-        assert all(row["kl"] <= 0.005 * (1 + 1e-6) for row in rows)
+        assert len(rows) == 14 and all(row["eta"] == 0.003 for row in rows)
+        assert all(row["kl"] <= 0.003 * (1 + 1e-6) for row in rows)
         active = [row for row in rows if row["active"]]
         assert len(active) >= 3  # the run exercises the bound
         # The bisection ends on the boundary, unless the acceptance rule then cut a step that
         # lowered the surrogate (the benchmark counts how often that happens).
-        assert all(row["kl"] >= 0.9 * 0.005 for row in active if row["backtracks"] == 0)
+        assert all(row["kl"] >= 0.9 * 0.003 for row in active if row["backtracks"] == 0)
         assert sum(row["backtracks"] == 0 for row in active) >= 3

@@ -24,6 +24,14 @@ the square of the step, so a step cut on the boundary keeps 0.64 eta after one b
 where halving it (OpenAI baselines' TRPO) would leave eta / 4.
 """
 
+ACCEPTANCE_Z = 1.0
+"""
+Standard errors by which the acceptance rule lets a step's surrogate fall short of the
+reference's. Both are estimated on the same states and draws, so the test is on the mean of
+the paired per-state differences: a step whose shortfall is within the estimate's own noise is
+no worse by the evidence, and cutting it would only waste the trust region.
+"""
+
 
 @dataclass
 class Procedure:
@@ -121,9 +129,10 @@ class InnerOptimizer:
 
     def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor | None:
         """
-        The procedure's own objective of the current actor on ``obs``, to be maximized, with the
-        Gaussian draws ``noise`` fixed (common random numbers, so that two policies are compared
-        on the same draws); ``None`` where the learner has no critic to evaluate it with.
+        The procedure's own objective of the current actor at each state of ``obs``, to be
+        maximized in the mean, with the Gaussian draws ``noise`` fixed (common random numbers,
+        so that two policies are compared on the same draws); ``None`` where the learner has no
+        critic to evaluate it with.
         """
         return None
 
@@ -145,9 +154,10 @@ class InnerOptimizer:
         The actor's parameters move along the line from ``reference`` (where the procedure
         started) to where its updates took them. If the full step leaves the trust region, a
         bisection of ``bisections`` steps finds the largest fraction of it whose KL is at most
-        eta, so the policy handed on sits on the boundary, not far inside it. A step that does
-        not improve the surrogate is shortened by the factor :data:`BACKTRACK_COEF` until it
-        does, and dropped if it never does.
+        eta, so the policy handed on sits on the boundary, not far inside it. A step whose mean
+        surrogate falls short of the reference's by more than :data:`ACCEPTANCE_Z` standard
+        errors of the paired per-state differences is shortened by the factor
+        :data:`BACKTRACK_COEF` until it does not, and dropped if it never does.
 
         :param obs: The procedure's own states (its model rollouts), the KL is averaged over.
         :param bisections: Steps of the bisection, and at most as many backtracks of a
@@ -181,7 +191,7 @@ class InnerOptimizer:
         eta = self.trust_region.current_eta()
         value = kl()
         if eta is None:  # an unconstrained update (greedy, psrl, ofu) is handed on as it is
-            return TrustRegionStep(value, 1.0, False, 0.0, 0)
+            return TrustRegionStep(value, 1.0, False, 0.0, 0.0, 0)
         move(0.0)
         baseline = self.surrogate(obs, noise)
         move(1.0)
@@ -194,18 +204,18 @@ class InnerOptimizer:
                 low, high = (middle, high) if kl() <= eta else (low, middle)
             fraction = low
             move(fraction)
-        improvement, backtracks = 0.0, 0
+        improvement, standard_error, backtracks = 0.0, 0.0, 0
         if baseline is not None:
-            improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
-            while improvement < 0 and backtracks < bisections:
+            improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline)  # type: ignore[arg-type]
+            while improvement < -ACCEPTANCE_Z * standard_error and backtracks < bisections:
                 backtracks += 1
                 fraction *= BACKTRACK_COEF
                 move(fraction)
-                improvement = float(self.surrogate(obs, noise) - baseline)  # type: ignore[operator]
-            if improvement < 0:
-                fraction, improvement = 0.0, 0.0
+                improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline)  # type: ignore[arg-type]
+            if improvement < -ACCEPTANCE_Z * standard_error:
+                fraction, improvement, standard_error = 0.0, 0.0, 0.0
                 move(0.0)
-        return TrustRegionStep(kl(), fraction, active, improvement, backtracks)
+        return TrustRegionStep(kl(), fraction, active, improvement, standard_error, backtracks)
 
 
 class TrustRegionStep(NamedTuple):
@@ -218,9 +228,25 @@ class TrustRegionStep(NamedTuple):
     active: bool
     """Whether the trust region was active: the procedure's full step went past eta."""
     improvement: float
-    """Surrogate of the policy handed on minus the reference's (0 without a surrogate)."""
+    """Mean surrogate of the policy handed on minus the reference's (0 without a surrogate)."""
+    improvement_se: float
+    """The standard error of ``improvement`` over the states (0 without a surrogate)."""
     backtracks: int
     """How often the acceptance rule shortened the step because it lowered the surrogate."""
+
+
+def paired_difference(values: th.Tensor, baseline: th.Tensor) -> tuple[float, float]:
+    """
+    The mean of ``values - baseline`` and its standard error, the two estimated at the same
+    states; a single value (a 0-d tensor) has no spread, so its error is 0.
+
+    :param values: One policy's surrogate per state.
+    :param baseline: The other policy's, at the same states and draws.
+    """
+    difference = (values - baseline).reshape(-1)
+    if difference.numel() < 2:
+        return float(difference.sum()), 0.0
+    return float(difference.mean()), float(difference.std() / difference.numel() ** 0.5)
 
 
 class EntropyRegularized(InnerOptimizer):

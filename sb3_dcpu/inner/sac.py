@@ -118,12 +118,12 @@ class ConstrainedSAC(EntropyRegularized):
         return [self.critic]
 
     def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor:
-        """SAC's actor objective ``E_s[min_k Q_k(s, a) - alpha * log pi(a|s)]``, ``a = tanh(mean + std * noise)``."""
+        """SAC's actor objective ``min_k Q_k(s, a) - alpha * log pi(a|s)`` per state, ``a = tanh(mean + std * noise)``."""
         mean, log_std, _ = self.actor.get_action_dist_params(obs)
         gaussian = mean + log_std.exp() * noise
         log_prob = squashed_log_prob(mean, log_std, gaussian, self.entropy_dims)
         q = self.critic(obs, th.tanh(gaussian)).min(dim=0).values.reshape(-1)
-        return (q - self.ent_coef * log_prob).mean()
+        return q - self.ent_coef * log_prob.reshape(-1)
 
     def update(self, sample: Callable[[], ReplayBufferSamples], gradient_steps: int, logger: Logger) -> bool:
         """
