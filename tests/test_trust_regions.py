@@ -249,8 +249,8 @@ def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs)
 
 
 @pytest.mark.parametrize("shortfall_in_se", [0.5, 2.0])
-def test_acceptance_rule_tolerates_a_shortfall_within_one_standard_error(tiny_kwargs, shortfall_in_se):
-    """Per-state differences of mean -shortfall_in_se standard errors at the boundary, a constant rise closer in."""
+def test_acceptance_rule_tolerates_a_shortfall_within_its_standard_errors(tiny_kwargs, shortfall_in_se):
+    """Per-state differences of mean -shortfall_in_se * ACCEPTANCE_Z standard errors at the boundary, a rise closer in."""
     from sb3_dcpu.inner.base import ACCEPTANCE_Z
 
     learner, obs = _perturbed_learner(tiny_kwargs)

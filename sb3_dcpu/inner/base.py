@@ -24,12 +24,13 @@ the square of the step, so a step cut on the boundary keeps 0.64 eta after one b
 where halving it (OpenAI baselines' TRPO) would leave eta / 4.
 """
 
-ACCEPTANCE_Z = 1.0
+ACCEPTANCE_Z = 1.645
 """
 Standard errors by which the acceptance rule lets a step's surrogate fall short of the
-reference's. Both are estimated on the same states and draws, so the test is on the mean of
-the paired per-state differences: a step whose shortfall is within the estimate's own noise is
-no worse by the evidence, and cutting it would only waste the trust region.
+reference's: a one-sided test at the 5% level. Both are estimated on the same states and
+draws, so the test is on the mean of the paired per-state differences: a step is cut only on
+evidence that it is worse, since cutting one whose shortfall is within the estimate's own
+noise would only waste the trust region.
 """
 
 
