@@ -268,6 +268,21 @@ def resume_drift_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def main_job_table(result: dict[str, Any]) -> str:
+    runs = result["runs"]
+    lines = [
+        f"**The main job** (`python -m sb3_dcpu`, {result['env']}, {result['timesteps']} env steps, its zoo entry and "
+        f"one torch thread, on {result['cores']} core(s); deterministic evaluation over 10 episodes):",
+        "",
+        f"| seeds | training seconds | final return | seeds ≥ {result['threshold']:g} |",
+        "| --- | --- | --- | --- |",
+        f"| {' '.join(str(run['seed']) for run in runs)} | {_median_range([run['train_seconds'] for run in runs], '{:,.0f}')} | "
+        f"{_median_range([run['mean_return'] for run in runs], '{:,.0f}')} | "
+        f"{sum(run['mean_return'] >= result['threshold'] for run in runs)} of {len(runs)} |",
+    ]
+    return "\n".join(lines)
+
+
 TABLES = {
     "sample_efficiency": sample_efficiency_table,
     "micro": micro_table,
@@ -277,6 +292,7 @@ TABLES = {
     "memory": memory_table,
     "step_cost": step_cost_table,
     "resume_drift": resume_drift_table,
+    "main_job": main_job_table,
 }
 # The benchmarks whose experiments are option files (benchmarks/experiments/<result file's stem>.yml).
 CONFIGURED = {"sample_efficiency": "benchmarks.sample_efficiency", "trust_region": "benchmarks.trust_region"}

@@ -74,7 +74,8 @@ def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | N
     return f"most SAC runs had not reached it by the end of their budgets of up to {budget:,} steps ({where})"
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """Run the job; return its figures: ``env``, ``timesteps``, ``seed``, ``train_seconds``, ``mean_return``, ``std_return``."""
     args = parse_args(argv)
     th.set_num_threads(args.threads)
     kwargs, source = hyperparameters(args.env)
@@ -96,6 +97,14 @@ def main(argv: list[str] | None = None) -> None:
     sac = sac_steps_to(args.env, mean_return)
     if sac is not None:
         print(f"For this return, {sac}.")
+    return {
+        "env": args.env,
+        "timesteps": args.timesteps,
+        "seed": args.seed,
+        "train_seconds": seconds,
+        "mean_return": float(mean_return),
+        "std_return": float(std_return),
+    }
 
 
 if __name__ == "__main__":

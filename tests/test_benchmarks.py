@@ -21,6 +21,7 @@ from benchmarks import (
     common,
     fingerprint,
     iteration_profile,
+    main_job,
     mbrl_mbpo,
     memory,
     micro,
@@ -293,6 +294,17 @@ def test_step_cost_times_each_spec_at_each_amount_of_data(tmp_path: Path) -> Non
     assert "**What a real env step costs** (Pendulum-v1" in table and "| `sac:batch_size=16` | 120 | 50 |" in table
     with pytest.raises(SystemExit):
         step_cost.main(["--steps", "0", "--out", str(out)])
+
+
+def test_main_job_benchmark_runs_the_job_per_seed_and_counts_the_seeds_at_the_threshold(tmp_path: Path) -> None:
+    out = tmp_path / "main_job_Pendulum-v1.json"
+    result = main_job.main(["--timesteps", "60", "--seeds", "0", "1", "--threshold=-1e9", "--out", str(out)])
+    assert json.loads(out.read_text()) == json.loads(json.dumps(result))
+    assert [run["seed"] for run in result["runs"]] == [0, 1] and result["timesteps"] == 60
+    assert all(run["job_seconds"] >= run["train_seconds"] > 0 for run in result["runs"])
+    assert result["runs"][0]["mean_return"] != result["runs"][1]["mean_return"]  # each seed its own run
+    table = report.report(tmp_path)
+    assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, 60 env steps" in table and "| 2 of 2 |" in table
 
 
 def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:

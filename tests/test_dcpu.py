@@ -516,8 +516,10 @@ def test_main_entry_point(capsys):
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)  # the evaluation env is wrapped in Monitor: SB3 does not warn
-        main(["--timesteps", "75", "--eval-episodes", "1"])
+        figures = main(["--timesteps", "75", "--eval-episodes", "1"])
     out = capsys.readouterr().out
+    assert (figures["env"], figures["timesteps"], figures["seed"]) == ("Pendulum-v1", 75, 0)
+    assert f"{figures['mean_return']:.1f} +/- {figures['std_return']:.1f}" in out
     assert "DCPU on Pendulum-v1 (its zoo entry)" in out and "deterministic evaluation over 1 episodes" in out
     assert th.get_num_threads() == 1
 

@@ -1,0 +1,70 @@
+"""The README's main job, ``python -m sb3_dcpu``, over several seeds: its training time and final return.
+
+``python -m benchmarks.main_job --seeds 0 1 2 3 4`` (``--env``, ``--timesteps``: as the job's)
+runs the job once per seed in this process, exactly as a user's command does (its zoo entry,
+its one torch thread, its evaluation), and writes ``benchmarks/results/main_job_<env>.json``
+with each seed's training seconds, evaluation and wall-clock seconds of the whole job, the
+medians and ranges, and how many seeds reach ``--threshold``. Whether the model fits in a
+background thread depends on the cores the process may use, so the result records them.
+"""
+
+import argparse
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.common import RESULTS, add_config_argument, parse_with_config, run_info, write_json
+from sb3_dcpu.__main__ import main as main_job
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, dict[str, Any] | None]:
+    """
+    The command's options and, with ``--config``, that file's content.
+
+    :param argv: The command line (default: this process's arguments).
+    """
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_config_argument(parser)
+    parser.add_argument("--env", default=None, help="the job's --env (default: the job's)")
+    parser.add_argument("--timesteps", type=int, default=None, help="the job's --timesteps (default: the job's)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--threshold", type=float, default=-200.0, help="the return the table counts seeds at or above")
+    parser.add_argument("--out", type=Path, default=None, help="default: benchmarks/results/main_job_<env>.json")
+    return parse_with_config(parser, argv)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args, config = parse_args(argv)
+    info = {**run_info("benchmarks.main_job", argv), "config": config}  # before the runs: the code they ran
+    options = [*(["--env", args.env] if args.env else []), *(["--timesteps", str(args.timesteps)] if args.timesteps else [])]
+    runs = []
+    for seed in args.seeds:
+        start = time.perf_counter()
+        run = main_job([*options, "--seed", str(seed)])
+        runs.append({**run, "job_seconds": time.perf_counter() - start})
+    train, returns = (np.array([run[key] for run in runs]) for key in ("train_seconds", "mean_return"))
+    env = runs[0]["env"]
+    result = {
+        "kind": "main_job",
+        "env": env,
+        "timesteps": runs[0]["timesteps"],
+        "seeds": args.seeds,
+        "threshold": args.threshold,
+        "cores": len(os.sched_getaffinity(0)),
+        "summary": {
+            "train_seconds": {"median": float(np.median(train)), "min": float(train.min()), "max": float(train.max())},
+            "mean_return": {"median": float(np.median(returns)), "min": float(returns.min()), "max": float(returns.max())},
+        },
+        "runs": runs,
+        **info,
+    }
+    write_json(args.out or RESULTS / f"main_job_{env}.json", result)
+    print(f"{env}: training {result['summary']['train_seconds']}, return {result['summary']['mean_return']}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
