@@ -36,8 +36,10 @@ def record_handed_on(model: Any) -> dict[str, list[dict[str, float]]]:
         rows = records.setdefault(learner.name, [])
         original = learner.enforce_trust_region
 
-        def spy(obs: Any, bisections: int, original: Any = original, learner: Any = learner, rows: list = rows) -> Any:
-            step = original(obs, bisections)
+        def spy(
+            obs: Any, bisections: int, rollout_ids: Any = None, original: Any = original, learner: Any = learner, rows: list = rows
+        ) -> Any:
+            step = original(obs, bisections, rollout_ids)
             eta = learner.trust_region.current_eta()
             rows.append({"step": model.num_timesteps, "eta": eta, **step._asdict()})
             return step

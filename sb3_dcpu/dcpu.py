@@ -177,8 +177,9 @@ class DCPU(OffPolicyAlgorithm):
         policy on: along the line from its reference to where the updates took it, a bisection
         finds the largest step whose KL on the procedure's own model states is at most eta (so
         the bound holds and binds), and a step whose SAC surrogate falls short of the reference's
-        by more than 1.645 standard errors (a one-sided 5% test) is shortened by a factor 0.8
-        until it does not (TRPO's acceptance rule read as a test, Spinning Up's backtracking).
+        by more than 1.645 standard errors (a one-sided 5% test, the states clustered by rollout)
+        is shortened by a factor 0.8 until it does not (TRPO's acceptance rule read as a test,
+        Spinning Up's backtracking).
         ``0``: the Lagrangian alone (the authors' code), which bounds the KL only on average.
         ``None``: 10.
     :param model_kwargs: Settings of the dynamics ensemble and its fits, by key (those left out
@@ -855,10 +856,11 @@ class DCPU(OffPolicyAlgorithm):
             self.logger,
             self._timed,
         )
-        diverged, own_states, omega = learner.improve(procedure)
+        outcome = learner.improve(procedure)
+        diverged, own_states, omega = outcome.diverged, outcome.states, outcome.omega
         self._record_divergence(f"the {learner.name} policy update", diverged)
         if self.kl_backtracks and not diverged and len(own_states):
-            handed_on = learner.enforce_trust_region(own_states, self.kl_backtracks)
+            handed_on = learner.enforce_trust_region(own_states, self.kl_backtracks, outcome.rollout_ids)
             self.logger.record(f"{learner.name}/kl_final", handed_on.kl)
             self.logger.record(f"{learner.name}/step_fraction", handed_on.fraction)
             self.logger.record(f"{learner.name}/tr_active", int(handed_on.active))

@@ -91,6 +91,8 @@ class Rollouts(NamedTuple):
 
     states: th.Tensor
     """``[m, obs_dim]``: every state an action was taken in (the procedure's own states)."""
+    rollout_ids: th.Tensor
+    """``[m]``: the rollout (the index of its start state) each state belongs to."""
     disagreement: float
     """The mean width of the ensemble's confidence set along the rollouts (eq. 5)."""
 
@@ -116,7 +118,8 @@ def branched_rollouts(
     """
     obs = start_obs
     members = model_env.draw_members(obs.shape[0])
-    visited, disagreements = [], []
+    ids = th.arange(obs.shape[0], device=obs.device)
+    visited, visited_ids, disagreements = [], [], []
     for _ in range(length):
         if obs.shape[0] == 0:
             break
@@ -126,12 +129,15 @@ def branched_rollouts(
         if buffer is not None:
             buffer.add(obs[keep], actions[keep], transition.rewards[keep], transition.next_obs[keep], transition.dones[keep])
         visited.append(obs)
+        visited_ids.append(ids)
         disagreements.append(transition.disagreement)
         alive = keep & ~transition.dones
-        obs = transition.next_obs[alive]
+        obs, ids = transition.next_obs[alive], ids[alive]
         members = None if members is None else members[alive]
     disagreement = float(th.stack(disagreements).mean()) if disagreements else 0.0
-    return Rollouts(th.cat(visited) if visited else start_obs[:0], disagreement)
+    if not visited:
+        return Rollouts(start_obs[:0], ids[:0], disagreement)
+    return Rollouts(th.cat(visited), th.cat(visited_ids), disagreement)
 
 
 class Trajectories(NamedTuple):

@@ -86,6 +86,28 @@ def test_ensemble_rollouts_keep_one_member_per_trajectory(rollout, per_trajector
 
 
 @th.no_grad()
+def test_branched_rollouts_label_each_state_with_its_rollout():
+    """Each visited state carries the index of the start state its rollout branched from, terminated ones included."""
+    model = _distinct_members()
+    model_env = ModelEnv(model, "mean", termination_fn=lambda obs, action, next_obs: next_obs[:, 0] > 0.5)
+    n, length = 32, 4
+    start = th.randn(n, 3, generator=th.Generator().manual_seed(0))
+    rollouts = branched_rollouts(model_env, lambda obs: th.zeros(obs.shape[0], 1), start, length)
+    assert rollouts.rollout_ids.shape == (rollouts.states.shape[0],)
+    assert n < rollouts.states.shape[0] < n * length  # some rollouts ended early, after their first state
+    # Replay each rollout on its own: the states labelled i are those of the rollout from start i, in order.
+    for i in range(n):
+        obs, expected = start[i : i + 1], []
+        for _ in range(length):
+            expected.append(obs)
+            transition = model_env.step(obs, th.zeros(1, 1))
+            if bool(transition.dones[0]):
+                break
+            obs = transition.next_obs
+        th.testing.assert_close(rollouts.states[rollouts.rollout_ids == i], th.cat(expected))
+
+
+@th.no_grad()
 @pytest.mark.parametrize("rollout", ["branched", "imagined"])
 @pytest.mark.parametrize("mode, member", [("mean", None), ("member", 2)])
 def test_rollouts_step_the_mode_of_their_model_env(rollout, mode, member):

@@ -285,6 +285,21 @@ def test_acceptance_rule_tolerates_a_shortfall_within_its_standard_errors(tiny_k
         assert step.improvement == pytest.approx(1.0) and step.improvement_se == pytest.approx(0.0, abs=1e-6)
 
 
+def test_paired_difference_clusters_the_states_of_one_rollout():
+    """k rollouts of m identical states carry the information of k states, not k * m."""
+    from sb3_dcpu.inner.base import paired_difference
+
+    k, m = 50, 10
+    per_rollout = th.randn(k, generator=th.Generator().manual_seed(0))
+    values, clusters = per_rollout.repeat_interleave(m), th.arange(k).repeat_interleave(m)
+    mean, naive = paired_difference(values, th.zeros(k * m))
+    clustered_mean, clustered = paired_difference(values, th.zeros(k * m), clusters)
+    assert mean == pytest.approx(float(per_rollout.mean()), abs=1e-6) and clustered_mean == pytest.approx(mean)
+    assert clustered == pytest.approx(float(per_rollout.std()) / k**0.5, rel=1e-5)  # the error of k independent draws
+    assert naive < 0.4 * clustered  # about m ** -0.5 of it
+    assert paired_difference(values, th.zeros(k * m), th.zeros(k * m, dtype=th.long))[1] == 0.0  # one rollout: no spread
+
+
 def test_sac_surrogate_compares_policies_on_the_same_draws(tiny_kwargs):
     learner, obs = _perturbed_learner(tiny_kwargs)
     noise = th.randn(obs.shape[0], 1)

@@ -61,6 +61,8 @@ class Improvement(NamedTuple):
     """The procedure's own model states, visited by the policy it started from: where its trust region is measured."""
     omega: float
     """The width of the ensemble's confidence set along those rollouts (eq. 5)."""
+    rollout_ids: th.Tensor | None = None
+    """The model rollout each state belongs to (``None``: the states are independent draws)."""
 
 
 class InnerOptimizer:
@@ -138,16 +140,16 @@ class InnerOptimizer:
         return None
 
     @th.no_grad()
-    def enforce_trust_region(self, obs: th.Tensor, bisections: int) -> "TrustRegionStep":
+    def enforce_trust_region(self, obs: th.Tensor, bisections: int, rollout_ids: th.Tensor | None = None) -> "TrustRegionStep":
         """The line search of :meth:`_line_search`, its networks in evaluation mode (no batch-norm updates)."""
         with evaluating(self.actor, self.reference, *self.evaluated_networks()):
-            return self._line_search(obs, bisections)
+            return self._line_search(obs, bisections, rollout_ids)
 
     def evaluated_networks(self) -> list[th.nn.Module]:
         """The networks :meth:`surrogate` evaluates besides the actor."""
         return []
 
-    def _line_search(self, obs: th.Tensor, bisections: int) -> "TrustRegionStep":
+    def _line_search(self, obs: th.Tensor, bisections: int, rollout_ids: th.Tensor | None = None) -> "TrustRegionStep":
         """
         Hand on a policy inside the trust region ``E_obs[KL(actor || reference)] <= eta`` that is
         no worse than the reference on :meth:`surrogate` (TRPO's acceptance rule).
@@ -157,12 +159,14 @@ class InnerOptimizer:
         bisection of ``bisections`` steps finds the largest fraction of it whose KL is at most
         eta, so the policy handed on sits on the boundary, not far inside it. A step whose mean
         surrogate falls short of the reference's by more than :data:`ACCEPTANCE_Z` standard
-        errors of the paired per-state differences is shortened by the factor
+        errors of the paired per-state differences (clustered by rollout: the states of one
+        model rollout are not independent) is shortened by the factor
         :data:`BACKTRACK_COEF` until it does not, and dropped if it never does.
 
         :param obs: The procedure's own states (its model rollouts), the KL is averaged over.
         :param bisections: Steps of the bisection, and at most as many backtracks of a
             non-improving step.
+        :param rollout_ids: The rollout each state of ``obs`` belongs to (``None``: each its own).
         """
         ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
         noise = th.randn_like(ref_mean)  # the surrogate's draws, the same for every policy compared
@@ -180,13 +184,19 @@ class InnerOptimizer:
                 param.copy_(origin + fraction * delta)
 
         try:
-            return self._search(obs, noise, bisections, kl, move)
+            return self._search(obs, noise, bisections, kl, move, rollout_ids)
         except BaseException:
             move(1.0)  # an interrupt (Ctrl-C) leaves the updates' policy whole, not layers at different fractions
             raise
 
     def _search(
-        self, obs: th.Tensor, noise: th.Tensor, bisections: int, kl: Callable[[], float], move: Callable[[float], None]
+        self,
+        obs: th.Tensor,
+        noise: th.Tensor,
+        bisections: int,
+        kl: Callable[[], float],
+        move: Callable[[float], None],
+        rollout_ids: th.Tensor | None,
     ) -> "TrustRegionStep":
         """The bisection and the acceptance rule of :meth:`_line_search` along ``move``'s line."""
         eta = self.trust_region.current_eta()
@@ -207,12 +217,12 @@ class InnerOptimizer:
             move(fraction)
         improvement, standard_error, backtracks = 0.0, 0.0, 0
         if baseline is not None:
-            improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline)  # type: ignore[arg-type]
+            improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline, rollout_ids)  # type: ignore[arg-type]
             while improvement < -ACCEPTANCE_Z * standard_error and backtracks < bisections:
                 backtracks += 1
                 fraction *= BACKTRACK_COEF
                 move(fraction)
-                improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline)  # type: ignore[arg-type]
+                improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline, rollout_ids)  # type: ignore[arg-type]
             if improvement < -ACCEPTANCE_Z * standard_error:
                 fraction, improvement, standard_error = 0.0, 0.0, 0.0
                 move(0.0)
@@ -236,18 +246,34 @@ class TrustRegionStep(NamedTuple):
     """How often the acceptance rule shortened the step because it lowered the surrogate."""
 
 
-def paired_difference(values: th.Tensor, baseline: th.Tensor) -> tuple[float, float]:
+def paired_difference(
+    values: th.Tensor, baseline: th.Tensor, clusters: th.Tensor | None = None
+) -> tuple[float, float]:
     """
     The mean of ``values - baseline`` and its standard error, the two estimated at the same
-    states; a single value (a 0-d tensor) has no spread, so its error is 0.
+    states; a single value (a 0-d tensor) has no spread, so its error is 0. With ``clusters``
+    the error is the cluster-robust one of a mean (Liang and Zeger 1986, with the small-sample
+    factor ``k / (k - 1)`` for ``k`` clusters): states of one rollout vary together, and
+    treating them as independent would understate the error by up to the square root of the
+    rollout length.
 
     :param values: One policy's surrogate per state.
     :param baseline: The other policy's, at the same states and draws.
+    :param clusters: ``[n]`` integer labels of the states' clusters (``None``: each its own).
     """
-    difference = (values - baseline).reshape(-1)
-    if difference.numel() < 2:
+    difference = (values - baseline).reshape(-1).double()
+    n = difference.numel()
+    if n < 2:
         return float(difference.sum()), 0.0
-    return float(difference.mean()), float(difference.std() / difference.numel() ** 0.5)
+    mean = difference.mean()
+    if clusters is None:
+        return float(mean), float(difference.std() / n**0.5)
+    _, labels = th.unique(clusters, return_inverse=True)
+    k = int(labels.max()) + 1
+    if k < 2:
+        return float(mean), 0.0
+    residual_sums = th.zeros(k, dtype=difference.dtype, device=difference.device).index_add_(0, labels, difference - mean)
+    return float(mean), float((k / (k - 1) * (residual_sums**2).sum()) ** 0.5 / n)
 
 
 class EntropyRegularized(InnerOptimizer):

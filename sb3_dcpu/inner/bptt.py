@@ -89,7 +89,7 @@ class ConstrainedBPTT(EntropyRegularized):
                 procedure.gradient_steps,
                 procedure.logger,
             )
-        return Improvement(diverged, rollouts.states, rollouts.disagreement)
+        return Improvement(diverged, rollouts.states, rollouts.disagreement, rollouts.rollout_ids)
 
     def objective(
         self, model_env: ModelEnv, start_obs: th.Tensor

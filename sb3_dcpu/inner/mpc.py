@@ -63,7 +63,7 @@ class ConstrainedDistillation(InnerOptimizer):
             plan = self.planner.plan(self.actor, procedure.sample_real(self.plan_states).observations, procedure.model_env)
         with procedure.timed(f"{self.name}_updates"):
             diverged = self.update(plan, procedure.gradient_steps, procedure.batch_size, procedure.logger)
-        return Improvement(diverged, rollouts.states, rollouts.disagreement)
+        return Improvement(diverged, rollouts.states, rollouts.disagreement, rollouts.rollout_ids)
 
     def update(self, plan: Plan, gradient_steps: int, batch_size: int, logger: Logger) -> bool:
         """

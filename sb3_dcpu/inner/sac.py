@@ -87,7 +87,7 @@ class ConstrainedSAC(EntropyRegularized):
         with procedure.timed(f"{self.name}_updates"):
             sample = self.batch_sampler(procedure.sample_real, procedure.batch_size)
             diverged = self.update(sample, procedure.gradient_steps, procedure.logger)
-        return Improvement(diverged, rollouts.states, rollouts.disagreement)
+        return Improvement(diverged, rollouts.states, rollouts.disagreement, rollouts.rollout_ids)
 
     def forget(self) -> None:
         self.buffer.clear()
