@@ -270,14 +270,15 @@ def resume_drift_table(result: dict[str, Any]) -> str:
 
 def main_job_table(result: dict[str, Any]) -> str:
     runs = result["runs"]
+    seconds = _median_range([run["train_seconds"] for run in runs], "{:,.0f}")
+    returns = _median_range([run["mean_return"] for run in runs], "{:,.0f}")
     lines = [
         f"**The main job** (`python -m sb3_dcpu`, {result['env']}, {result['timesteps']} env steps, its zoo entry and "
         f"one torch thread, on {result['cores']} core(s); deterministic evaluation over 10 episodes):",
         "",
         f"| seeds | training seconds | final return | seeds ≥ {result['threshold']:g} |",
         "| --- | --- | --- | --- |",
-        f"| {' '.join(str(run['seed']) for run in runs)} | {_median_range([run['train_seconds'] for run in runs], '{:,.0f}')} | "
-        f"{_median_range([run['mean_return'] for run in runs], '{:,.0f}')} | "
+        f"| {' '.join(str(run['seed']) for run in runs)} | {seconds} | {returns} | "
         f"{sum(run['mean_return'] >= result['threshold'] for run in runs)} of {len(runs)} |",
     ]
     return "\n".join(lines)

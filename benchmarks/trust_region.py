@@ -37,7 +37,12 @@ def record_handed_on(model: Any) -> dict[str, list[dict[str, float]]]:
         original = learner.enforce_trust_region
 
         def spy(
-            obs: Any, bisections: int, rollout_ids: Any = None, original: Any = original, learner: Any = learner, rows: list = rows
+            obs: Any,
+            bisections: int,
+            rollout_ids: Any = None,
+            original: Any = original,
+            learner: Any = learner,
+            rows: list = rows,
         ) -> Any:
             step = original(obs, bisections, rollout_ids)
             eta = learner.trust_region.current_eta()

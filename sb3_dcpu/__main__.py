@@ -75,7 +75,12 @@ def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | N
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    """Run the job; return its figures: ``env``, ``timesteps``, ``seed``, ``train_seconds``, ``mean_return``, ``std_return``."""
+    """
+    Run the job and return its figures: ``env``, ``timesteps``, ``seed``, ``train_seconds``,
+    ``mean_return`` and ``std_return``.
+
+    :param argv: The command line (default: this process's arguments).
+    """
     args = parse_args(argv)
     th.set_num_threads(args.threads)
     kwargs, source = hyperparameters(args.env)

@@ -224,10 +224,8 @@ def test_line_search_accepts_only_a_step_that_improves_the_surrogate(tiny_kwargs
         assert step.fraction == 0.0 and step.improvement == 0.0 and _distance_to_reference(learner) == 0.0
 
 
-def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs):
-    """A surrogate that improves only up to 0.75 of the boundary's squared distance: one backtrack."""
-    from sb3_dcpu.inner.base import BACKTRACK_COEF
-
+def _learner_with_its_boundary(tiny_kwargs):
+    """A perturbed learner, the step the bisection alone hands on and its squared distance, the actor back at its updates."""
     learner, obs = _perturbed_learner(tiny_kwargs)
     moved = [p.detach().clone() for p in learner.actor.parameters()]
     boundary = _without_surrogate(learner).enforce_trust_region(obs, bisections=10)
@@ -235,6 +233,14 @@ def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs)
     with th.no_grad():
         for param, end in zip(learner.actor.parameters(), moved, strict=True):
             param.copy_(end)
+    return learner, obs, boundary, boundary_distance
+
+
+def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs):
+    """A surrogate that improves only up to 0.75 of the boundary's squared distance: one backtrack."""
+    from sb3_dcpu.inner.base import BACKTRACK_COEF
+
+    learner, obs, boundary, boundary_distance = _learner_with_its_boundary(tiny_kwargs)
 
     def surrogate(obs, noise):
         distance = _distance_to_reference(learner)
@@ -253,13 +259,7 @@ def test_acceptance_rule_tolerates_a_shortfall_within_its_standard_errors(tiny_k
     """Per-state differences of mean -shortfall_in_se * ACCEPTANCE_Z standard errors at the boundary, a rise closer in."""
     from sb3_dcpu.inner.base import ACCEPTANCE_Z
 
-    learner, obs = _perturbed_learner(tiny_kwargs)
-    moved = [p.detach().clone() for p in learner.actor.parameters()]
-    boundary = _without_surrogate(learner).enforce_trust_region(obs, bisections=10)
-    boundary_distance = _distance_to_reference(learner)
-    with th.no_grad():
-        for param, end in zip(learner.actor.parameters(), moved, strict=True):
-            param.copy_(end)
+    learner, obs, boundary, boundary_distance = _learner_with_its_boundary(tiny_kwargs)
     n = obs.shape[0]
     spread = th.linspace(-1.0, 1.0, n)
     spread = spread / spread.std()  # per-state noise of standard deviation 1: a standard error of n ** -0.5

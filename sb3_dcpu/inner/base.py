@@ -246,9 +246,7 @@ class TrustRegionStep(NamedTuple):
     """How often the acceptance rule shortened the step because it lowered the surrogate."""
 
 
-def paired_difference(
-    values: th.Tensor, baseline: th.Tensor, clusters: th.Tensor | None = None
-) -> tuple[float, float]:
+def paired_difference(values: th.Tensor, baseline: th.Tensor, clusters: th.Tensor | None = None) -> tuple[float, float]:
     """
     The mean of ``values - baseline`` and its standard error, the two estimated at the same
     states; a single value (a 0-d tensor) has no spread, so its error is 0. With ``clusters``
