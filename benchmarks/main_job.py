@@ -3,9 +3,10 @@
 ``python -m benchmarks.main_job --seeds 0 1 2 3 4`` (``--env``, ``--timesteps``: as the job's)
 runs the job once per seed in this process, exactly as a user's command does (its zoo entry,
 its one torch thread, its evaluation), and writes ``benchmarks/results/main_job_<env>.json``
-with each seed's training seconds, evaluation and wall-clock seconds of the whole job, the
-medians and ranges, and how many seeds reach ``--threshold``. Whether the model fits in a
-background thread depends on the cores the process may use, so the result records them.
+with each seed's training seconds, evaluation and wall-clock seconds of the whole job; the
+report gives the medians and ranges, and how many seeds reach ``--threshold``. Whether the
+model fits in a background thread depends on the cores the process may use, so the result
+records them.
 """
 
 import argparse
@@ -14,9 +15,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from benchmarks.common import RESULTS, add_config_argument, parse_with_config, run_info, write_json
+from benchmarks.report import main_job_table
 from sb3_dcpu.__main__ import main as main_job
 
 
@@ -45,7 +45,6 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         start = time.perf_counter()
         run = main_job([*options, "--seed", str(seed)])
         runs.append({**run, "job_seconds": time.perf_counter() - start})
-    train, returns = (np.array([run[key] for run in runs]) for key in ("train_seconds", "mean_return"))
     env = runs[0]["env"]
     result = {
         "kind": "main_job",
@@ -54,15 +53,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "seeds": args.seeds,
         "threshold": args.threshold,
         "cores": len(os.sched_getaffinity(0)),
-        "summary": {
-            "train_seconds": {"median": float(np.median(train)), "min": float(train.min()), "max": float(train.max())},
-            "mean_return": {"median": float(np.median(returns)), "min": float(returns.min()), "max": float(returns.max())},
-        },
         "runs": runs,
         **info,
     }
     write_json(args.out or RESULTS / f"main_job_{env}.json", result)
-    print(f"{env}: training {result['summary']['train_seconds']}, return {result['summary']['mean_return']}")
+    print(main_job_table(result))
     return result
 
 

@@ -260,13 +260,10 @@ def paired_difference(values: th.Tensor, baseline: th.Tensor, clusters: th.Tenso
     :param clusters: ``[n]`` integer labels of the states' clusters (``None``: each its own).
     """
     difference = (values - baseline).reshape(-1).double()
-    n = difference.numel()
-    if n < 2:
-        return float(difference.sum()), 0.0
     mean = difference.mean()
-    if clusters is None:
-        return float(mean), float(difference.std() / n**0.5)
-    _, labels = th.unique(clusters, return_inverse=True)
+    n = difference.numel()
+    # Each state its own cluster: the formula is then the usual std / sqrt(n).
+    labels = th.arange(n, device=difference.device) if clusters is None else th.unique(clusters, return_inverse=True)[1]
     k = int(labels.max()) + 1
     if k < 2:
         return float(mean), 0.0
