@@ -4,7 +4,9 @@
 of every ``benchmarks/results/*.json``, each with the commands, commits and machine that
 produced it. ``--readme README.md --headline <experiment>`` also rewrites the part of the
 README between ``<!-- benchmarks:begin -->`` and ``<!-- benchmarks:end -->`` with that one
-experiment's table and figure.
+experiment's table and figure; ``--headline`` with several experiments puts there instead
+their combined table, one column per task (``benchmarks/headline.py``), and its figure
+``results/headline.png``.
 
 Sample-efficiency tables: per algorithm, the median over seeds (and the range) of the real
 env steps and training seconds until the first evaluation at or above the threshold, the
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
+from benchmarks.headline import headline_plot, headline_table
 
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 
@@ -409,15 +412,59 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--results", type=Path, default=RESULTS)
     parser.add_argument("--out", type=Path, default=RESULTS.parent / "README.md", help="the generated page")
     parser.add_argument("--readme", type=Path, default=None, help="also rewrite this file's benchmarks block")
-    parser.add_argument("--headline", default=None, help="with --readme: the experiment whose table goes there")
+    parser.add_argument(
+        "--headline",
+        nargs="+",
+        default=None,
+        help="with --readme: the experiment whose table goes there, or several to combine",
+    )
+    parser.add_argument(
+        "--budget", type=int, default=100_000, help="the combined table's budget in env steps (default: 100000)"
+    )
     args = parser.parse_args(argv)
+    combined = len(args.headline or []) > 1
+    # Checked before any file is written: a wrong stem must not leave a half-regenerated page.
+    results = headline_results(args.results, args.headline) if combined else []
     # The page lives beside its results folder (benchmarks/README.md): its links are relative to that.
     page = PAGE_HEAD + report(args.results, args.results.parent) + "\n"
     args.out.write_text(page)
     if args.readme is not None:
-        body = report(args.results, args.readme.parent, only=args.headline)
+        if combined:
+            body = combined_headline(args.results, args.headline, results, args.budget, args.readme.parent)
+        else:
+            body = report(args.results, args.readme.parent, only=args.headline[0] if args.headline else None)
         args.readme.write_text(replace_between_markers(args.readme.read_text(), body))
     return page
+
+
+def headline_results(results_dir: Path, stems: list[str]) -> list[dict[str, Any]]:
+    """The result files to combine, each checked to be a sample-efficiency result."""
+    results = []
+    for stem in stems:
+        path = results_dir / f"{stem}.json"
+        if not path.exists():
+            raise ValueError(f"--headline {stem}: there is no {path}; name result files by their stem.")
+        results.append(json.loads(path.read_text()))
+        if results[-1].get("kind") != "sample_efficiency":
+            raise ValueError(f"--headline {stem}: combines sample-efficiency results only, not {results[-1].get('kind')!r}.")
+    return results
+
+
+def combined_headline(
+    results_dir: Path, stems: list[str], results: list[dict[str, Any]], budget: int, relative_to: Path
+) -> str:
+    """The combined table of several experiments' result files, its footer and its figure (written beside them)."""
+    footers = []
+    for stem, result in zip(stems, results, strict=True):
+        invocations = result.get("invocations", [result])
+        machine = invocations[0]["machine"]
+        commits = ", ".join(sorted({_at_commit(inv) for inv in invocations}))
+        footers.append(f"`{stem}.json` {commits} on {machine['cpu']} ({machine['logical_cpus']} CPUs)")
+    link = os.path.relpath(headline_plot(results, results_dir / "headline.png"), relative_to)
+    return (
+        f"{headline_table(results, budget)}\n\n<sub>From {'; '.join(footers)}; the commands are on the benchmarks page.</sub>"
+        f"\n\n![Return against env steps and training hours, per task]({link})"
+    )
 
 
 if __name__ == "__main__":

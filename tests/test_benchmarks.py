@@ -33,6 +33,7 @@ from benchmarks import (
 )
 from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
+from benchmarks.headline import headline_plot, headline_table
 from sb3_dcpu import DCPU
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -573,3 +574,66 @@ def test_mbrl_mbpo_puts_every_generator_back() -> None:
     expected = draws()
     mbrl_mbpo.restore_rng_states(states, env, generator)
     assert draws() == expected
+
+
+def _curve_result(env: str, runs: list[tuple[str, int, list[float], float]]) -> dict:
+    """A sample-efficiency result of ``(algo, seed, returns every 100 steps, seconds per step)`` runs."""
+    return {
+        "kind": "sample_efficiency",
+        "env": env,
+        "experiment": env.lower(),
+        "random_return": 0.0,
+        "protocol": {"eval_freq": 100, "eval_episodes": 1},
+        "invocations": [{"command": "cmd", "commit": "a" * 40, "machine": {"cpu": "cpu", "logical_cpus": 2}}],
+        "runs": [
+            {
+                "algo": algo,
+                "label": algo.lower(),
+                "seed": seed,
+                "steps": 100 * (len(returns) - 1),
+                "train_seconds": 100 * (len(returns) - 1) * per_step,
+                "invocation": 0,
+                "points": [
+                    {"steps": 100 * i, "return": value, "train_seconds": 100 * i * per_step} for i, value in enumerate(returns)
+                ],
+            }
+            for algo, seed, returns, per_step in runs
+        ],
+    }
+
+
+def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_the_budget(tmp_path: Path) -> None:
+    cheetah_short = _curve_result(
+        "Cheetah", [("SAC", 0, [0, 5, 10], 0.01), ("SAC", 1, [0, 6, 12], 0.01), ("DCPU", 0, [0, 9], 0.1)]
+    )
+    # SAC's seed 0 again, run on to 400 steps: it replaces the 200-step run, and gives the 400-step row alone.
+    cheetah_long = _curve_result("Cheetah", [("SAC", 0, [0, 5, 10, 20, 40], 0.02)])
+    hopper = _curve_result("Hopper", [("DCPU", 0, [0, 1, 30], 0.1), ("DCPU", 1, [0, 2, 50], 0.1)])
+    table = headline_table([cheetah_short, cheetah_long, hopper], budget=200)
+    rows = {tuple(cell.strip() for cell in line.split("|")[1:3]): line.split("|")[3:-1] for line in table.splitlines()[4:]}
+    assert table.splitlines()[2] == "| system | budget (steps) | Cheetah | Hopper |"
+    assert [cell.strip() for cell in rows["SAC", "200"]] == ["11 [10 – 12] (2), 75.0/s", "–"]
+    assert [cell.strip() for cell in rows["SAC", "400"]] == ["40 (1), 50.0/s", "–"]
+    # DCPU's Cheetah run stopped at 100 steps: it has no return at the budget.
+    assert [cell.strip() for cell in rows["DCPU", "200"]] == ["–", "40 [30 – 50] (2), 10.0/s"]
+    assert len(rows) == 3
+    figure = headline_plot([cheetah_short, cheetah_long, hopper], tmp_path / "headline.png")
+    assert figure.read_bytes()[:8] == PNG_SIGNATURE
+
+    for stem, result in (("short", cheetah_short), ("long", cheetah_long), ("hopper", hopper)):
+        (tmp_path / f"{stem}.json").write_text(json.dumps(result))
+    readme, page = tmp_path / "README.md", tmp_path / "page.md"
+    readme.write_text(f"intro\n{report.BEGIN}\nold\n{report.END}\n")
+    argv = ["--results", str(tmp_path), "--out", str(page), "--readme", str(readme), "--budget", "200", "--headline"]
+    report.main([*argv, "short", "long", "hopper"])
+    block = readme.read_text().split(report.BEGIN)[1]
+    assert table in block and "`short.json` (at commit aaaaaaa)" in block and "](headline.png)" in block
+    (tmp_path / "profile.json").write_text(json.dumps({"kind": "profile"}))
+    page.unlink()
+    for stems, message in (
+        (["short", "profile"], "sample-efficiency results only, not 'profile'"),
+        (["short", "nope"], "no .*nope.json"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            report.main([*argv, *stems])
+        assert not page.exists()  # refused before the page was written

@@ -1,0 +1,107 @@
+"""The headline comparison: several tasks' sample-efficiency results in one table and one figure.
+
+Each system (a run's ``algo``) gets a row at the headline budget, and another at each longer
+budget its runs went to (SAC at 500,000 steps, say); each task a column. A cell is the median
+return over seeds at that budget, its range and the number of seeds, and the median real env
+steps per training second up to it. A seed counts once per system and task (its longest run),
+and only runs that reached the budget count for it, so a cell never mixes budgets.
+"""
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.common import pyplot
+
+
+def _longest_runs(results: list[dict[str, Any]]) -> dict[tuple[str, str, int], dict[str, Any]]:
+    """Per (system, env, seed), its longest run across the result files."""
+    runs: dict[tuple[str, str, int], dict[str, Any]] = {}
+    for result in results:
+        for run in result["runs"]:
+            key = (run["algo"], result["env"], run["seed"])
+            if key not in runs or run["steps"] > runs[key]["steps"]:
+                runs[key] = run
+    return runs
+
+
+def _point_at(run: dict[str, Any], steps: int) -> dict[str, Any] | None:
+    return next((point for point in run["points"] if point["steps"] == steps), None)
+
+
+def _cell(points: list[dict[str, Any]]) -> str:
+    if not points:
+        return "–"
+    returns = [point["return"] for point in points]
+    speed = np.median([point["steps"] / point["train_seconds"] for point in points])
+    spread = f" [{min(returns):,.0f} – {max(returns):,.0f}]" if len(points) > 1 else ""
+    return f"{np.median(returns):,.0f}{spread} ({len(points)}), {speed:.1f}/s"
+
+
+def headline_table(results: list[dict[str, Any]], budget: int) -> str:
+    """
+    The table: one row per system and budget (``budget``, then each longer one its runs reached),
+    one column per env.
+
+    :param results: Sample-efficiency result files (``kind`` ``"sample_efficiency"``).
+    :param budget: The headline budget in real env steps; each run must have evaluated there to count.
+    """
+    runs = _longest_runs(results)
+    envs = list(dict.fromkeys(result["env"] for result in results))
+    systems = list(dict.fromkeys(algo for algo, _, _ in runs))
+    lines = [
+        f"Return of the deterministic policy at each budget: median [range] (seeds), and real env steps per "
+        f"training second up to it. Evaluation every {_eval_freqs(results)} steps.",
+        "",
+        "| system | budget (steps) | " + " | ".join(envs) + " |",
+        "| --- | --- |" + " --- |" * len(envs),
+    ]
+    for system in systems:
+        ends = {run["steps"] for (algo, _, _), run in runs.items() if algo == system and run["steps"] > budget}
+        for steps in [budget, *sorted(ends)]:
+            cells = []
+            for env in envs:
+                at = [
+                    _point_at(run, steps) for (algo, where, _), run in sorted(runs.items()) if (algo, where) == (system, env)
+                ]
+                cells.append(_cell([point for point in at if point is not None]))
+            lines.append(f"| {system} | {steps:,} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _eval_freqs(results: list[dict[str, Any]]) -> str:
+    return " or ".join(f"{freq:,}" for freq in sorted({result["protocol"]["eval_freq"] for result in results}))
+
+
+def headline_plot(results: list[dict[str, Any]], path: Path) -> Path:
+    """Per env, median and min-max band over seeds against real env steps (top) and training hours (bottom)."""
+    plt = pyplot()
+    runs = _longest_runs(results)
+    envs = list(dict.fromkeys(result["env"] for result in results))
+    systems = list(dict.fromkeys(algo for algo, _, _ in runs))
+    colors = plt.get_cmap("tab10")
+    fig, axes = plt.subplots(2, len(envs), figsize=(4.5 * len(envs), 7), squeeze=False)
+    for column, env in enumerate(envs):
+        for index, system in enumerate(systems):
+            seeds = [run for (algo, where, _), run in sorted(runs.items()) if (algo, where) == (system, env)]
+            if not seeds:
+                continue
+            n = min(len(run["points"]) for run in seeds)  # the steps every seed evaluated at
+            returns = np.array([[point["return"] for point in run["points"][:n]] for run in seeds])
+            steps = np.array([point["steps"] for point in seeds[0]["points"][:n]])
+            hours = np.median([[point["train_seconds"] / 3600 for point in run["points"][:n]] for run in seeds], axis=0)
+            for row, x in enumerate((steps, hours)):
+                ax = axes[row][column]
+                ax.plot(x, np.median(returns, axis=0), color=colors(index), label=f"{system} ({len(seeds)} seeds)")
+                ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), color=colors(index), alpha=0.2)
+        axes[0][column].set_title(env)
+        axes[0][column].set_xlabel("real env steps")
+        axes[1][column].set_xlabel("training wall-clock hours (median over seeds)")
+        axes[0][column].legend(fontsize=7, frameon=False)
+    for row in axes:
+        row[0].set_ylabel("eval return (median, min-max band)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
