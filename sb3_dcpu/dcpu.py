@@ -860,7 +860,8 @@ class DCPU(OffPolicyAlgorithm):
         diverged, own_states, omega = outcome.diverged, outcome.states, outcome.omega
         self._record_divergence(f"the {learner.name} policy update", diverged)
         if self.kl_backtracks and not diverged and len(own_states):
-            handed_on = learner.enforce_trust_region(own_states, self.kl_backtracks, outcome.rollout_ids)
+            with self._timed(f"{learner.name}_trust_region"):
+                handed_on = learner.enforce_trust_region(own_states, self.kl_backtracks, outcome.rollout_ids)
             self.logger.record(f"{learner.name}/kl_final", handed_on.kl)
             self.logger.record(f"{learner.name}/step_fraction", handed_on.fraction)
             self.logger.record(f"{learner.name}/tr_active", int(handed_on.active))

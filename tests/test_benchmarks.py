@@ -321,7 +321,7 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
     profile = json.loads((tmp_path / "profile.json").read_text())
     assert profile["iterations"] == 4  # 100 steps / train_freq 25
     parts = profile["parts_per_iteration"]
-    assert {"model_fit", "local_rollouts", "local_updates", "conservative_updates"} <= set(parts)
+    assert {"model_fit", "local_rollouts", "local_updates", "local_trust_region", "conservative_updates"} <= set(parts)
     assert sum(parts.values()) == pytest.approx(profile["seconds_per_iteration"])
     assert profile["top_ops"]
 

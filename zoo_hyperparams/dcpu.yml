@@ -10,11 +10,13 @@
 # Adam with lr 1e-3); normalize is false because DCPU normalizes its model's inputs itself.
 
 # Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `backends_pendulum`, `pendulum_wallclock_xeon`),
-# 10-step model rollouts, one elite member each (`rollouts_pendulum`: the fewest failed seeds and drops of 1, 3, 5 and 10).
+# 10-step model rollouts, one elite member each (`rollouts_pendulum`: the fewest failed seeds and drops of 1, 3, 5 and 10),
+# 50 updates per procedure and iteration, half the default: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1`).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[64, 64])"
+  gradient_steps: 50
   model_kwargs:
     hidden_sizes: [128, 128, 128]
     ensemble_size: 5
