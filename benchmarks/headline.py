@@ -1,10 +1,11 @@
 """The headline comparison: several tasks' sample-efficiency results in one table and one figure.
 
-Each system (a run's ``algo``) gets a row at the headline budget, and another at each longer
-budget its runs went to (SAC at 500,000 steps, say); each task a column. A cell is the median
-return over seeds at that budget, its range and the number of seeds, and the median real env
-steps per training second up to it. A seed counts once per system and task (its longest run),
-and only runs that reached the budget count for it, so a cell never mixes budgets.
+Each system (a run's ``algo``, with its spec's overrides other than ``steps``) gets a row at
+the headline budget, and another at each longer budget its runs went to (SAC at 500,000
+steps, say); each task a column. A cell is the median return over seeds at that budget, its
+range and the number of seeds, and the median real env steps per training second up to it.
+A seed counts once per system and task (its longest run), and only runs that reached the
+budget count for it, so a cell never mixes budgets.
 """
 
 from pathlib import Path
@@ -12,7 +13,18 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.algos import AlgoSpec
 from benchmarks.common import pyplot
+
+
+def _system(run: dict[str, Any]) -> str:
+    """The run's algorithm with its overrides: a budget is a row of its own, a changed setting another system."""
+    try:
+        overrides = AlgoSpec.parse(run["label"]).overrides
+    except ValueError:  # a runner of its own (mbrl-lib's MBPO) labels its runs by its own name
+        return run["algo"]
+    settings = ", ".join(f"{key}={value!r}" for key, value in overrides.items())
+    return f"{run['algo']} ({settings})" if settings else run["algo"]
 
 
 def _longest_runs(results: list[dict[str, Any]]) -> dict[tuple[str, str, int], dict[str, Any]]:
@@ -20,7 +32,7 @@ def _longest_runs(results: list[dict[str, Any]]) -> dict[tuple[str, str, int], d
     runs: dict[tuple[str, str, int], dict[str, Any]] = {}
     for result in results:
         for run in result["runs"]:
-            key = (run["algo"], result["env"], run["seed"])
+            key = (_system(run), result["env"], run["seed"])
             if key not in runs or run["steps"] > runs[key]["steps"]:
                 runs[key] = run
     return runs

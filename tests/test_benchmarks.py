@@ -608,7 +608,8 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
     )
     # SAC's seed 0 again, run on to 400 steps: it replaces the 200-step run, and gives the 400-step row alone.
     cheetah_long = _curve_result("Cheetah", [("SAC", 0, [0, 5, 10, 20, 40], 0.02)])
-    hopper = _curve_result("Hopper", [("DCPU", 0, [0, 1, 30], 0.1), ("DCPU", 1, [0, 2, 50], 0.1)])
+    hopper = _curve_result("Hopper", [("DCPU", 0, [0, 1, 30], 0.1), ("DCPU", 1, [0, 2, 50], 0.1), ("DCPU", 0, [0, 0, 7], 0.1)])
+    hopper["runs"][2]["label"] = "dcpu:eta2=None"  # an ablation is a system of its own
     table = headline_table([cheetah_short, cheetah_long, hopper], budget=200)
     rows = {tuple(cell.strip() for cell in line.split("|")[1:3]): line.split("|")[3:-1] for line in table.splitlines()[4:]}
     assert table.splitlines()[2] == "| system | budget (steps) | Cheetah | Hopper |"
@@ -616,7 +617,8 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
     assert [cell.strip() for cell in rows["SAC", "400"]] == ["40 (1), 50.0/s", "–"]
     # DCPU's Cheetah run stopped at 100 steps: it has no return at the budget.
     assert [cell.strip() for cell in rows["DCPU", "200"]] == ["–", "40 [30 – 50] (2), 10.0/s"]
-    assert len(rows) == 3
+    assert [cell.strip() for cell in rows["DCPU (eta2=None)", "200"]] == ["–", "7 (1), 10.0/s"]
+    assert len(rows) == 4
     figure = headline_plot([cheetah_short, cheetah_long, hopper], tmp_path / "headline.png")
     assert figure.read_bytes()[:8] == PNG_SIGNATURE
 
