@@ -32,6 +32,7 @@ Pendulum-v1:
 # HalfCheetah only (`speed_halfcheetah`: a higher return at 10,000 steps in 0.6x the time).
 
 # InvertedPendulum-v5: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `inverted_pendulum_wallclock`).
+# 1-step model rollouts: 3, 5 and 10 steps reach 1,000 as soon, in more time per step (`rollouts_inverted_pendulum`).
 InvertedPendulum-v5:
   n_timesteps: 20000
   policy: 'MlpPolicy'
