@@ -56,13 +56,15 @@ def test_spec_parsing() -> None:
     for variant in ("greedy", "psrl", "ofu", "local-only", "conservative-only"):  # each builds a model
         algo_class, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
         algo_class("MlpPolicy", "Pendulum-v1", **kwargs, _init_setup_model=False)
+    _, dcpu, _ = hyperparameters(AlgoSpec.parse("dcpu"), "Pendulum-v1", 1000)
+    assert (dcpu["gradient_steps"], dcpu.get("rollout_batch_size", 1000)) == (50, 1000)  # the zoo entry's, the default
     for variant in ("greedy", "local-only"):  # equal compute: twice DCPU's updates and rollouts per procedure
         _, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
-        assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (200, 2000)
+        assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (100, 2000)
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("dcpu:model_kwargs={'max_epochs':50}"), "Pendulum-v1", 1000)
     assert kwargs["model_kwargs"] == {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "max_epochs": 50}  # entry by entry
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
-    assert "gradient_steps" not in kwargs  # two procedures, as DCPU
+    assert kwargs["gradient_steps"] == dcpu["gradient_steps"]  # two procedures, as DCPU
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo"), "Pendulum-v1", 1000)
     assert (kwargs["exploration"], kwargs["gradient_steps"], kwargs["real_ratio"]) == ("greedy", 500, 0.05)
     for peer, algo in (("tqc", "TQC"), ("crossq", "CrossQ")):
