@@ -27,15 +27,19 @@ def _system(run: dict[str, Any]) -> str:
     return f"{run['algo']} ({settings})" if settings else run["algo"]
 
 
-def _longest_runs(results: list[dict[str, Any]]) -> dict[tuple[str, str, int], dict[str, Any]]:
-    """Per (system, env, seed), its longest run across the result files."""
-    runs: dict[tuple[str, str, int], dict[str, Any]] = {}
+def _grouped(results: list[dict[str, Any]]) -> tuple[list[str], list[str], dict[tuple[str, str], list[dict[str, Any]]]]:
+    """The envs and systems in the order they come, and per (system, env) its longest run of each seed, by seed."""
+    longest: dict[tuple[str, str, int], dict[str, Any]] = {}
     for result in results:
         for run in result["runs"]:
             key = (_system(run), result["env"], run["seed"])
-            if key not in runs or run["steps"] > runs[key]["steps"]:
-                runs[key] = run
-    return runs
+            if key not in longest or run["steps"] > longest[key]["steps"]:
+                longest[key] = run
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for (system, env, _), run in sorted(longest.items()):
+        groups.setdefault((system, env), []).append(run)
+    envs = list(dict.fromkeys(result["env"] for result in results))
+    return envs, list(dict.fromkeys(system for system, _, _ in longest)), groups
 
 
 def _point_at(run: dict[str, Any], steps: int) -> dict[str, Any] | None:
@@ -59,9 +63,7 @@ def headline_table(results: list[dict[str, Any]], budget: int) -> str:
     :param results: Sample-efficiency result files (``kind`` ``"sample_efficiency"``).
     :param budget: The headline budget in real env steps; each run must have evaluated there to count.
     """
-    runs = _longest_runs(results)
-    envs = list(dict.fromkeys(result["env"] for result in results))
-    systems = list(dict.fromkeys(algo for algo, _, _ in runs))
+    envs, systems, groups = _grouped(results)
     lines = [
         f"Return of the deterministic policy at each budget: median [range] (seeds), and real env steps per "
         f"training second up to it. Evaluation every {_eval_freqs(results)} steps.",
@@ -70,13 +72,11 @@ def headline_table(results: list[dict[str, Any]], budget: int) -> str:
         "| --- | --- |" + " --- |" * len(envs),
     ]
     for system in systems:
-        ends = {run["steps"] for (algo, _, _), run in runs.items() if algo == system and run["steps"] > budget}
+        ends = {run["steps"] for (name, _), runs in groups.items() if name == system for run in runs if run["steps"] > budget}
         for steps in [budget, *sorted(ends)]:
             cells = []
             for env in envs:
-                at = [
-                    _point_at(run, steps) for (algo, where, _), run in sorted(runs.items()) if (algo, where) == (system, env)
-                ]
+                at = (_point_at(run, steps) for run in groups.get((system, env), []))
                 cells.append(_cell([point for point in at if point is not None]))
             lines.append(f"| {system} | {steps:,} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -89,14 +89,12 @@ def _eval_freqs(results: list[dict[str, Any]]) -> str:
 def headline_plot(results: list[dict[str, Any]], path: Path) -> Path:
     """Per env, median and min-max band over seeds against real env steps (top) and training hours (bottom)."""
     plt = pyplot()
-    runs = _longest_runs(results)
-    envs = list(dict.fromkeys(result["env"] for result in results))
-    systems = list(dict.fromkeys(algo for algo, _, _ in runs))
+    envs, systems, groups = _grouped(results)
     colors = plt.get_cmap("tab10")
     fig, axes = plt.subplots(2, len(envs), figsize=(4.5 * len(envs), 7), squeeze=False)
     for column, env in enumerate(envs):
         for index, system in enumerate(systems):
-            seeds = [run for (algo, where, _), run in sorted(runs.items()) if (algo, where) == (system, env)]
+            seeds = groups.get((system, env), [])
             if not seeds:
                 continue
             n = min(len(run["points"]) for run in seeds)  # the steps every seed evaluated at

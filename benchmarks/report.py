@@ -328,12 +328,7 @@ def report(
         table = TABLES.get(result.get("kind", ""))
         if table is None:
             continue
-        invocations = result.get("invocations", [result])
-        used = {run.get("invocation") for run in result.get("runs", [])}
-        if used and None not in used:  # only the invocations whose runs are still in the file
-            invocations = [invocations[i] for i in sorted(used)]
-        machine = invocations[0]["machine"]
-        where = f"{machine['cpu']} ({machine['logical_cpus']} CPUs)"
+        invocations, where = _provenance(result)
         if only is None:
             how = "; ".join(sorted({f"`{inv['command']}` {_at_commit(inv)}" for inv in invocations}))
         else:
@@ -349,6 +344,16 @@ def report(
             section += f"\n\n![{PLOTS[result['kind']].format(env=result['env'])}]({link})"
         sections.append(section)
     return "\n\n".join(sections)
+
+
+def _provenance(result: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
+    """The invocations whose runs are still in the result file, and the machine they ran on."""
+    invocations = result.get("invocations", [result])
+    used = {run.get("invocation") for run in result.get("runs", [])}
+    if used and None not in used:
+        invocations = [invocations[i] for i in sorted(used)]
+    machine = invocations[0]["machine"]
+    return invocations, f"{machine['cpu']} ({machine['logical_cpus']} CPUs)"
 
 
 def _at_commit(invocation: dict[str, Any]) -> str:
@@ -456,10 +461,8 @@ def combined_headline(
     """The combined table of several experiments' result files, its footer and its figure (written beside them)."""
     footers = []
     for stem, result in zip(stems, results, strict=True):
-        invocations = result.get("invocations", [result])
-        machine = invocations[0]["machine"]
-        commits = ", ".join(sorted({_at_commit(inv) for inv in invocations}))
-        footers.append(f"`{stem}.json` {commits} on {machine['cpu']} ({machine['logical_cpus']} CPUs)")
+        invocations, where = _provenance(result)
+        footers.append(f"`{stem}.json` {', '.join(sorted({_at_commit(inv) for inv in invocations}))} on {where}")
     link = os.path.relpath(headline_plot(results, results_dir / "headline.png"), relative_to)
     return (
         f"{headline_table(results, budget)}\n\n<sub>From {'; '.join(footers)}; the commands are on the benchmarks page.</sub>"
