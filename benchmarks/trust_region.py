@@ -70,7 +70,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "active_median_kl_over_eta": float(np.median(ratios)) if ratios else None,
         "dropped": sum(row["fraction"] == 0.0 for row in constrained),
         # Steps the acceptance rule cut because they lowered the surrogate.
-        "cut_by_acceptance": sum(row["backtracks"] > 0 for row in constrained),
+        "cut_by_acceptance": sum(row["acceptance_steps"] > 0 for row in constrained),
         "median_improvement": float(np.median([row["improvement"] for row in constrained])),
         "median_eta": float(np.median([row["eta"] for row in constrained])),
     }

@@ -178,8 +178,8 @@ class DCPU(OffPolicyAlgorithm):
         finds the largest step whose KL on the procedure's own model states is at most eta (so
         the bound holds and binds), and a step whose SAC surrogate falls short of the reference's
         by more than 1.645 standard errors (a one-sided 5% test, the states clustered by rollout)
-        is shortened by a factor 0.8 until it does not (TRPO's acceptance rule read as a test,
-        Spinning Up's backtracking).
+        is cut back by a second bisection to the largest fraction that passes (TRPO's
+        acceptance rule read as a test).
         ``0``: the Lagrangian alone (the authors' code), which bounds the KL only on average.
         ``None``: 10.
     :param model_kwargs: Settings of the dynamics ensemble and its fits, by key (those left out

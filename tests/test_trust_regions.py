@@ -236,10 +236,8 @@ def _learner_with_its_boundary(tiny_kwargs):
     return learner, obs, boundary, boundary_distance
 
 
-def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs):
-    """A surrogate that improves only up to 0.75 of the boundary's squared distance: one backtrack."""
-    from sb3_dcpu.inner.base import BACKTRACK_COEF
-
+def test_acceptance_rule_hands_on_the_largest_step_that_passes_it(tiny_kwargs):
+    """A surrogate that improves only up to 0.75 of the boundary's squared distance: the bisection finds that point."""
     learner, obs, boundary, boundary_distance = _learner_with_its_boundary(tiny_kwargs)
 
     def surrogate(obs, noise):
@@ -248,9 +246,10 @@ def test_acceptance_rule_backtracks_by_its_factor_and_stays_in_band(tiny_kwargs)
 
     learner.surrogate = surrogate
     step = learner.enforce_trust_region(obs, bisections=10)
-    assert step.backtracks == 1 and step.improvement > 0.0
-    assert step.fraction == pytest.approx(BACKTRACK_COEF * boundary.fraction)
-    # The KL grows about as the square of the step: one backtrack keeps it in band.
+    assert step.acceptance_steps == 10 and step.improvement > 0.0
+    # The squared distance grows as the square of the fraction: the surrogate rises up to sqrt(0.75) of the boundary's.
+    assert 0.75**0.5 * boundary.fraction - boundary.fraction / 2**10 <= step.fraction < 0.75**0.5 * boundary.fraction
+    # The KL grows about as the square of the step too: about 0.75 eta, in band.
     assert 0.5 * learner.trust_region.current_eta() <= step.kl < boundary.kl
 
 
@@ -277,11 +276,12 @@ def test_acceptance_rule_tolerates_a_shortfall_within_its_standard_errors(tiny_k
     step = learner.enforce_trust_region(obs, bisections=10)
     assert step.kl <= learner.trust_region.current_eta()
     if shortfall_in_se < 1.0:  # within the noise: the boundary step is kept
-        assert step.backtracks == 0 and step.fraction == pytest.approx(boundary.fraction)
+        assert step.acceptance_steps == 0 and step.fraction == pytest.approx(boundary.fraction)
         assert step.improvement == pytest.approx(-shortfall, abs=1e-5)
         assert step.improvement_se == pytest.approx(n**-0.5, rel=1e-3)
-    else:  # beyond it: backtracked into the region where the surrogate rises
-        assert step.backtracks == 1 and step.fraction == pytest.approx(0.8 * boundary.fraction)
+    else:  # beyond it: cut back to the edge of the region where the surrogate rises
+        assert step.acceptance_steps == 10
+        assert 0.9**0.5 * boundary.fraction - boundary.fraction / 2**10 <= step.fraction <= 0.9**0.5 * boundary.fraction
         assert step.improvement == pytest.approx(1.0) and step.improvement_se == pytest.approx(0.0, abs=1e-6)
 
 
@@ -334,5 +334,5 @@ def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs
         assert len(active) >= 3  # the run exercises the bound
         # The bisection ends on the boundary, unless the acceptance rule then cut a step that
         # lowered the surrogate (the benchmark counts how often that happens).
-        assert all(row["kl"] >= 0.9 * 0.003 for row in active if row["backtracks"] == 0)
-        assert sum(row["backtracks"] == 0 for row in active) >= 3
+        assert all(row["kl"] >= 0.9 * 0.003 for row in active if row["acceptance_steps"] == 0)
+        assert sum(row["acceptance_steps"] == 0 for row in active) >= 3

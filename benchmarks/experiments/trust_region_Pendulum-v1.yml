@@ -2,5 +2,5 @@
 env: Pendulum-v1
 algo: dcpu
 steps: 2500
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 threads: 1

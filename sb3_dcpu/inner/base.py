@@ -17,13 +17,6 @@ from sb3_dcpu.guards import Snapshot, evaluating
 from sb3_dcpu.rollouts import ModelBuffer, Rollouts, branched_rollouts
 from sb3_dcpu.trust_regions import TrustRegion
 
-BACKTRACK_COEF = 0.8
-"""
-Factor of each backtrack of the acceptance rule (Spinning Up's TRPO). The KL grows about as
-the square of the step, so a step cut on the boundary keeps 0.64 eta after one backtrack,
-where halving it (OpenAI baselines' TRPO) would leave eta / 4.
-"""
-
 ACCEPTANCE_Z = 1.645
 """
 Standard errors by which the acceptance rule lets a step's surrogate fall short of the
@@ -160,12 +153,13 @@ class InnerOptimizer:
         eta, so the policy handed on sits on the boundary, not far inside it. A step whose mean
         surrogate falls short of the reference's by more than :data:`ACCEPTANCE_Z` standard
         errors of the paired per-state differences (clustered by rollout: the states of one
-        model rollout are not independent) is shortened by the factor
-        :data:`BACKTRACK_COEF` until it does not, and dropped if it never does.
+        model rollout are not independent) fails TRPO's acceptance rule; then a second
+        bisection, between the reference (which passes: it is the baseline) and that step,
+        finds the largest fraction that passes, so a cut step too ends as far out as the rule
+        allows rather than on a grid of backtracks.
 
         :param obs: The procedure's own states (its model rollouts), the KL is averaged over.
-        :param bisections: Steps of the bisection, and at most as many backtracks of a
-            non-improving step.
+        :param bisections: Steps of each of the two bisections.
         :param rollout_ids: The rollout each state of ``obs`` belongs to (``None``: each its own).
         """
         ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
@@ -215,18 +209,28 @@ class InnerOptimizer:
                 low, high = (middle, high) if kl() <= eta else (low, middle)
             fraction = low
             move(fraction)
-        improvement, standard_error, backtracks = 0.0, 0.0, 0
+        improvement, standard_error, steps = 0.0, 0.0, 0
         if baseline is not None:
-            improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline, rollout_ids)  # type: ignore[arg-type]
-            while improvement < -ACCEPTANCE_Z * standard_error and backtracks < bisections:
-                backtracks += 1
-                fraction *= BACKTRACK_COEF
+
+            def test(at: float) -> tuple[bool, float, float]:
+                move(at)
+                mean, error = paired_difference(self.surrogate(obs, noise), baseline, rollout_ids)  # type: ignore[arg-type]
+                return mean >= -ACCEPTANCE_Z * error, mean, error
+
+            passed, improvement, standard_error = test(fraction)
+            if not passed:
+                # passes(low), fails(high); the reference itself passes with a difference of 0.
+                low, high, improvement, standard_error = 0.0, fraction, 0.0, 0.0
+                for steps in range(1, bisections + 1):  # noqa: B007 (read after the loop)
+                    middle = 0.5 * (low + high)
+                    passed, mean, error = test(middle)
+                    if passed:
+                        low, improvement, standard_error = middle, mean, error
+                    else:
+                        high = middle
+                fraction = low
                 move(fraction)
-                improvement, standard_error = paired_difference(self.surrogate(obs, noise), baseline, rollout_ids)  # type: ignore[arg-type]
-            if improvement < -ACCEPTANCE_Z * standard_error:
-                fraction, improvement, standard_error = 0.0, 0.0, 0.0
-                move(0.0)
-        return TrustRegionStep(kl(), fraction, active, improvement, standard_error, backtracks)
+        return TrustRegionStep(kl(), fraction, active, improvement, standard_error, steps)
 
 
 class TrustRegionStep(NamedTuple):
@@ -242,8 +246,8 @@ class TrustRegionStep(NamedTuple):
     """Mean surrogate of the policy handed on minus the reference's (0 without a surrogate)."""
     improvement_se: float
     """The standard error of ``improvement`` over the states (0 without a surrogate)."""
-    backtracks: int
-    """How often the acceptance rule shortened the step because it lowered the surrogate."""
+    acceptance_steps: int
+    """Steps of the acceptance rule's bisection (0: the step the KL bisection gave passed the rule)."""
 
 
 def paired_difference(values: th.Tensor, baseline: th.Tensor, clusters: th.Tensor | None = None) -> tuple[float, float]:
