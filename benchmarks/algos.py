@@ -20,8 +20,9 @@ instead of its distilled policy; every other key goes to the algorithm's constru
   are compared at equal compute: DCPU's two procedures each take ``gradient_steps`` updates
   on ``rollout_batch_size`` model rollouts per iteration, so a system with one procedure takes
   twice of each.
-- ``mbpo``: ``greedy`` at MBPO's settings (20 SAC updates and 400 model rollouts per real
-  step, 5% real data per batch), the stand-in for mbrl-lib's MBPO.
+- ``mbpo-like``: ``greedy`` at MBPO's settings (20 SAC updates and 400 model rollouts per
+  real step, 5% real data per batch): written here and never run beside mbrl-lib's MBPO
+  (``benchmarks/mbrl_mbpo.py``), so it is not MBPO, only like it.
 """
 
 import ast
@@ -67,8 +68,8 @@ class AlgoSpec:
     @classmethod
     def parse(cls, spec: str) -> "AlgoSpec":
         name, _, rest = spec.partition(":")
-        if name not in (*VARIANTS, *PEERS, "mbpo"):
-            known = ", ".join((*VARIANTS, *PEERS, "mbpo"))
+        if name not in (*VARIANTS, *PEERS, "mbpo-like"):
+            known = ", ".join((*VARIANTS, *PEERS, "mbpo-like"))
             raise ValueError(f"Unknown algorithm {name!r} in spec {spec!r}: use one of {known}.")
         overrides: dict[str, Any] = {}
         for item in filter(None, _top_level_items(rest)):
@@ -127,7 +128,7 @@ def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[Base
         kwargs, source = peer_hyperparameters(spec.name, env_id, budget)
         return PEERS[spec.name], {**kwargs, **spec.overrides}, source
     kwargs, source = dcpu_hyperparameters(env_id)
-    if spec.name == "mbpo":
+    if spec.name == "mbpo-like":
         train_freq = int(kwargs.get("train_freq", 25))
         variant = {
             "exploration": "greedy",

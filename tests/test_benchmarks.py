@@ -65,7 +65,7 @@ def test_spec_parsing() -> None:
     assert kwargs["model_kwargs"] == {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "max_epochs": 50}  # entry by entry
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
     assert kwargs["gradient_steps"] == dcpu["gradient_steps"]  # two procedures, as DCPU
-    _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo"), "Pendulum-v1", 1000)
+    _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo-like"), "Pendulum-v1", 1000)
     assert (kwargs["exploration"], kwargs["gradient_steps"], kwargs["real_ratio"]) == ("greedy", 500, 0.05)
     for peer, algo in (("tqc", "TQC"), ("crossq", "CrossQ")):
         algo_class, kwargs, source = hyperparameters(AlgoSpec.parse(peer), "Pendulum-v1", 1000)
