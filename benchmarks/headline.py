@@ -72,7 +72,7 @@ def headline_table(results: list[dict[str, Any]], budget: int) -> str:
         "| --- | --- |" + " --- |" * len(envs),
     ]
     for system in systems:
-        ends = {run["steps"] for (name, _), runs in groups.items() if name == system for run in runs if run["steps"] > budget}
+        ends = {run["steps"] for env in envs for run in groups.get((system, env), []) if run["steps"] > budget}
         for steps in [budget, *sorted(ends)]:
             cells = []
             for env in envs:

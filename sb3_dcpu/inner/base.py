@@ -192,7 +192,7 @@ class InnerOptimizer:
         move: Callable[[float], None],
         rollout_ids: th.Tensor | None,
     ) -> "TrustRegionStep":
-        """The bisection and the acceptance rule of :meth:`_line_search` along ``move``'s line."""
+        """The KL bisection and the acceptance rule's bisection of :meth:`_line_search` along ``move``'s line."""
         eta = self.trust_region.current_eta()
         value = kl()
         if eta is None:  # an unconstrained update (greedy, psrl, ofu) is handed on as it is
