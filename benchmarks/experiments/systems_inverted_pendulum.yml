@@ -6,6 +6,10 @@ algos:
   - greedy
   - psrl
   - ofu
+  - local-only
+  - conservative-only
+  - eta2-none
+  - eta2-adaptive
 steps: 4000
 seeds: [0, 1, 2, 3, 4]
 eval_freq: 500
