@@ -408,6 +408,9 @@ for its result file; each footer gives the command that reruns it. Runs are adde
 result file (`--append`) only at the code version its runs were made at: a digest of
 `sb3_dcpu/`, `zoo_hyperparams/` and the benchmark scripts, recorded beside the commit.
 Files written before that rule may mix the commits their footers list.
+Experiments whose results are still to come (runs longer than a sitting, grown a seed at a
+time) wait in `benchmarks/experiments/planned/`, and move up beside the others when their
+first runs land.
 
 """
 
