@@ -203,10 +203,24 @@ def test_each_experiment_file_reruns_its_table(config: Path) -> None:
     else:
         assert (args.algo, args.steps, args.seeds) == (result["algo"], result["steps"], result["seeds"])
         specs, horizon = [args.algo], None
-    env = gym.make(args.env, max_episode_steps=horizon) if horizon else gym.make(args.env)
-    for spec in specs:  # each builds its model with the code as it is
+    _build_each(specs, args.env, horizon, args.steps)
+
+
+@pytest.mark.parametrize("config", sorted((EXPERIMENTS / "planned").glob("*.yml")), ids=lambda path: path.stem)
+def test_each_planned_experiment_file_is_runnable_and_has_no_result_yet(config: Path) -> None:
+    args, _ = sample_efficiency.parse_args(["--config", str(config)])
+    assert args.experiment == config.stem and args.threads == 1
+    # Once its first runs land, the file moves up beside the others (and the test above takes it).
+    assert not (RESULTS / f"{config.stem}.json").exists()
+    _build_each(args.algos, args.env, args.max_episode_steps, args.steps)
+
+
+def _build_each(specs: list[str], env_id: str, horizon: int | None, steps: int) -> None:
+    """Build each spec's model with the code as it is (no networks), as a run of the experiment would."""
+    env = gym.make(env_id, max_episode_steps=horizon) if horizon else gym.make(env_id)
+    for spec in specs:
         parsed = AlgoSpec.parse(spec)
-        algo_class, kwargs, _ = hyperparameters(parsed, args.env, parsed.steps or args.steps)
+        algo_class, kwargs, _ = hyperparameters(parsed, env_id, parsed.steps or steps)
         algo_class("MlpPolicy", env, **kwargs, _init_setup_model=False)
 
 
