@@ -183,9 +183,15 @@ def test_an_experiment_file_is_the_command_line_it_names(tmp_path: Path) -> None
             sample_efficiency.parse_args(["--config", str(config)])
 
 
+def _configured(result: dict) -> bool:
+    """Written by a benchmark that takes ``--config``: mbrl-lib's MBPO runs in a venv of its own and takes none."""
+    runners = {invocation["command"].split()[2] for invocation in result.get("invocations", [])}
+    return result["kind"] in report.CONFIGURED and runners != {"benchmarks.mbrl_mbpo"}
+
+
 def test_every_result_file_a_benchmark_can_rerun_has_its_experiment_file() -> None:
-    results = {path.stem: json.loads(path.read_text())["kind"] for path in RESULTS.glob("*.json")}
-    rerunnable = {stem for stem, kind in results.items() if kind in report.CONFIGURED}
+    results = {path.stem: json.loads(path.read_text()) for path in RESULTS.glob("*.json")}
+    rerunnable = {stem for stem, result in results.items() if _configured(result)}
     assert rerunnable and rerunnable == {path.stem for path in EXPERIMENTS.glob("*.yml")}
 
 
