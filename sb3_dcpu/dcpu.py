@@ -143,7 +143,7 @@ class DCPU(OffPolicyAlgorithm):
     :param exploration: How the policy is updated on the model (the data collection and model
         learning are the same for all): ``"dcpu"`` (the dual conservative update, Algorithm 8),
         ``"greedy"`` (Algorithm 5: one unconstrained SAC update on rollouts whose transitions
-        come from random elite members, MBPO style), or ``"psrl"`` (Algorithm 7, Thompson
+        each come from an elite member drawn for that step, MBPO's sampler), or ``"psrl"`` (Algorithm 7, Thompson
         sampling: one elite member drawn per real episode, the policy optimized on that member's
         model data alone, unconstrained), or
         ``"ofu"`` (Algorithm 6, HUCRL's hallucinated optimism: the learner's actor gets
@@ -951,7 +951,7 @@ class DCPU(OffPolicyAlgorithm):
                 self.conservative_learner.continue_from(self.local_learner)
             mode, member = "ensemble", None
         elif self.exploration == "greedy":
-            mode, member = "ensemble", None
+            mode, member = "mixture", None
         elif self.exploration == "psrl":
             mode, member = "member", self._psrl_draw()
         else:  # ofu: the actor's u picks the next state inside the confidence set

@@ -97,6 +97,33 @@ def test_procedures_hand_on_weights_and_adam_moments(tiny_kwargs):
         th.testing.assert_close(a, b)
 
 
+@pytest.mark.parametrize(
+    "kwargs, modes",
+    [
+        (dict(), [("local", "mean"), ("conservative", "ensemble")]),  # eq. 8 then eq. 9 (Algorithm 2)
+        (dict(local_update=False), [("conservative", "ensemble")]),
+        (dict(conservative_update=False), [("local", "mean")]),
+        (dict(exploration="greedy"), [("greedy", "mixture")]),  # MBPO: a member per transition and step
+        (dict(exploration="psrl"), [("psrl", "member")]),  # Thompson sampling: one member's MDP
+        (dict(exploration="ofu"), [("ofu", "optimistic")]),  # HUCRL: the next state chosen in the confidence set
+    ],
+)
+def test_each_system_rolls_out_in_its_own_model(tiny_kwargs, kwargs, modes):
+    """Each system's procedures step the model as its definition says (the model env's modes are tested in test_model_env.py)."""
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **kwargs, **tiny_kwargs)
+    model.learn(100)
+    stepped = []
+    improve = model._improve
+
+    def spy(learner, mode, *args, **kwargs):
+        stepped.append((learner.name, mode))
+        return improve(learner, mode, *args, **kwargs)
+
+    model._improve = spy
+    model.learn(tiny_kwargs["train_freq"], reset_num_timesteps=False)
+    assert stepped == modes
+
+
 def _evaluation_state(learner) -> tuple[list[th.Tensor], list[th.Tensor]]:
     """A learner's critic, target and alpha, and its critic's Adam moments (none before its first update)."""
     tensors = [*learner.critic.parameters(), *learner.critic_target.parameters(), learner.log_ent_coef]
@@ -120,7 +147,8 @@ def test_each_procedure_starts_from_the_previous_procedures_critic(tiny_kwargs, 
 
     model._improve = spy
     model.learn(50, reset_num_timesteps=False)
-    assert [name for name, _, _ in starts] == ["local", "conservative"] * 2 if local_update else ["conservative"] * 2
+    expected = ["local", "conservative"] * 2 if local_update else ["conservative"] * 2
+    assert [name for name, _, _ in starts] == expected
     handed_on = hand_on_critics and local_update
     for _, (own, own_moments), (other, other_moments) in starts:
         same = [th.equal(a, b) for a, b in zip(own, other, strict=True)]

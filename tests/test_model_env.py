@@ -74,14 +74,14 @@ def _rollout_members(model: DynamicsEnsemble, model_env: ModelEnv, rollout: str,
 
 @th.no_grad()
 @pytest.mark.parametrize("rollout", ["branched", "imagined"])
-@pytest.mark.parametrize("per_trajectory", [True, False])
-def test_ensemble_rollouts_keep_one_member_per_trajectory(rollout, per_trajectory):
+@pytest.mark.parametrize("mode", ["ensemble", "mixture"])
+def test_ensemble_rollouts_keep_one_member_per_trajectory_and_mixture_ones_draw_one_per_step(rollout, mode):
     model = _distinct_members()
-    model_env = ModelEnv(model, mode="ensemble")
-    if not per_trajectory:  # the mixture MDP: a member drawn for each step
-        model_env.draw_members = lambda count: None
-    members = _rollout_members(model, model_env, rollout, 64, 4)
+    members = _rollout_members(model, ModelEnv(model, mode), rollout, 64, 4)
+    per_trajectory = mode == "ensemble"
     assert bool((members == members[0]).all()) == per_trajectory
+    if not per_trajectory:  # MBPO's sampler: most trajectories change member along the way
+        assert float((members != members[0]).any(dim=0).float().mean()) > 0.5
     assert len(th.unique(members[0])) > 1  # not one model for every trajectory
 
 

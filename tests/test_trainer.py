@@ -77,6 +77,17 @@ def test_a_fixed_holdout_is_never_trained_on(transitions):
     assert stats[1].holdout_loss > 100 * stats[0].holdout_loss
 
 
+def test_held_out_transitions_past_the_cap_are_trained_on(transitions):
+    data = transitions(600)
+    holdout = th.arange(600) % 5 == 0  # 120 held out, capped at 50
+    stats = ModelTrainer(_ensemble(), max_epochs=1, max_holdout=50).fit(*data, holdout=holdout)
+    assert (stats.n_holdout, stats.n_train) == (50, 550)
+    train_idx, holdout_idx = ModelTrainer(_ensemble(), max_holdout=50)._split(600, holdout, th.device("cpu"), None)
+    held = th.nonzero(holdout).reshape(-1)
+    assert th.equal(holdout_idx, held[:50])  # the first held rows stay the holdout, fit after fit
+    assert th.equal(th.sort(th.cat([train_idx, holdout_idx])).values, th.arange(600))  # every row is used once
+
+
 @pytest.mark.parametrize("n", [1000, 8000])
 def test_a_fit_budget_bounds_its_steps_whatever_the_data(transitions, n):
     stats = ModelTrainer(_ensemble(), batch_size=64, max_steps=50, patience=1000).fit(*transitions(n))

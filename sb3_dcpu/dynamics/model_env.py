@@ -10,7 +10,7 @@ from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.reward import RewardFn
 from sb3_dcpu.dynamics.termination import TerminationFn
 
-MODES = ("mean", "ensemble", "member", "optimistic")
+MODES = ("mean", "ensemble", "mixture", "member", "optimistic")
 
 
 class ModelTransition(NamedTuple):
@@ -37,14 +37,16 @@ class ModelEnv:
     ``"ensemble"``, each row from one elite member, kept for a whole trajectory
     (:meth:`draw_members`) or drawn for each row of a step (sampling its Gaussian when
     probabilistic), or, in :meth:`step_particles`, every elite member propagating its own
-    particles; ``"member"``, member ``member`` alone; ``"optimistic"``, HUCRL's hallucinated
+    particles; ``"mixture"``, each row of every step from an elite member drawn for that step
+    alone (MBPO's sampler: the values are those of the mixture MDP, not an expectation over
+    models); ``"member"``, member ``member`` alone; ``"optimistic"``, HUCRL's hallucinated
     control: the next state ``mu + beta * sigma * u`` inside the confidence set, ``u`` in
     [-1, 1] the trailing ``hallucination_dim`` action columns (the reward is the mean
     prediction). The calibration temperature scales each member's deviation from the elites'
     mean.
 
     :param dynamics: The fitted ensemble.
-    :param mode: ``"mean"``, ``"ensemble"``, ``"member"`` or ``"optimistic"``.
+    :param mode: ``"mean"``, ``"ensemble"``, ``"mixture"``, ``"member"`` or ``"optimistic"``.
     :param member: The member of ``mode="member"``.
     :param reward_fn: Known reward ``(obs, env_action, next_obs) -> [n]``; else the learned one.
     :param termination_fn: Known termination ``(obs, env_action, next_obs) -> [n] bool``.
@@ -110,7 +112,7 @@ class ModelEnv:
         With ``mode="ensemble"``, one elite member for each of ``n`` trajectories, uniformly with
         replacement (the paper's Algorithm 2: a trajectory is rolled out in one sampled model, so
         that values estimate ``E_f[V^f_pi]``, not the value of the mixture MDP); ``None`` in the
-        other modes.
+        other modes (``"mixture"`` draws a member per row at every step instead).
         """
         return self._draw_elites(n) if self.mode == "ensemble" else None
 
@@ -125,7 +127,7 @@ class ModelEnv:
         :param obs: ``[n, obs_dim]`` states.
         :param actions: ``[n, action_dim (+ hallucination_dim)]`` learner-scale actions.
         :param members: With ``mode="ensemble"``, each row's member (:meth:`draw_members`);
-            ``None`` draws a member per row for this step alone.
+            ``None`` draws a member per row for this step alone, as ``mode="mixture"`` always does.
         """
         real_actions = actions[:, : actions.shape[1] - self.hallucination_dim]
         hallucination = actions[:, real_actions.shape[1] :] if self.hallucination_dim else None

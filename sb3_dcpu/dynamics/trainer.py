@@ -61,7 +61,7 @@ class ModelTrainer:
         does not grow with the data; the last epoch is cut short where it runs out.
     :param patience: Epochs without improvement before stopping.
     :param holdout_ratio: Fraction of the data held out (at most ``max_holdout``).
-    :param max_holdout: Cap on the holdout size.
+    :param max_holdout: Cap on the holdout size; held-out transitions past it are trained on.
     :param bootstrap: Resample each member's data with replacement; else each member sees the
         whole training split in its own independent order.
     :param calibrate: Recalibrate the predictive std on the holdout split after each fit.
@@ -232,7 +232,11 @@ class ModelTrainer:
             n_holdout = min(int(n * self.holdout_ratio), self.max_holdout) if n >= 10 else 0
             return perm[n_holdout:], perm[:n_holdout]
         held = holdout.to(device=device, dtype=th.bool) if n >= 10 else th.zeros_like(holdout, dtype=th.bool)
-        return th.nonzero(~held).reshape(-1), th.nonzero(held).reshape(-1)[: self.max_holdout]
+        # Past the cap, the first max_holdout held rows stay the holdout and the later ones are
+        # trained on: they were never trained on before, and data left out of both is wasted.
+        held_idx = th.nonzero(held).reshape(-1)
+        train_idx = th.cat([th.nonzero(~held).reshape(-1), held_idx[self.max_holdout :]]).sort().values
+        return train_idx, held_idx[: self.max_holdout]
 
 
 __all__ = ["FitStats", "ModelTrainer"]

@@ -16,7 +16,7 @@ from stable_baselines3.sac.policies import Actor
 
 from sb3_dcpu.dynamics.model_env import ModelEnv
 
-PLANNING_MODES = ("mean", "ensemble", "member")
+PLANNING_MODES = ("mean", "ensemble", "mixture", "member")
 SEARCH_SPACES = ("actions", "parameters")
 # CEM's initial std per search space when none is given. Parameters: pre-tanh units, because a
 # trained actor's tanh saturates (swing-up on Pendulum-v1: pre-tanh means near 4 on 90% of the
@@ -79,7 +79,8 @@ class ModelPredictiveControl:
     CEM over ``horizon``-step action sequences, valued by the discounted sum of rewards the
     model predicts (no terminal value, as in PETS and POPLIN), in the model env it is given:
     the mean model (``"mean"``), the expectation over the elite members, each propagating its
-    own particle (``"ensemble"``), or one member (``"member"``).
+    own particle (``"ensemble"``), a member drawn per plan and step (``"mixture"``), or one
+    member (``"member"``).
 
     With ``search_space="parameters"`` (POPLIN-P) CEM searches additive perturbations of the
     policy's action head (the last linear layer, ``actor.mu``), one per plan and shared over
@@ -216,7 +217,7 @@ class ModelPredictiveControl:
 
         :param actor: The policy whose actions (or parameters) start the search.
         :param obs: ``[B, obs_dim]`` start states.
-        :param model_env: The model planned in, in mode ``"mean"``, ``"ensemble"`` or ``"member"``.
+        :param model_env: The model planned in, in mode ``"mean"``, ``"ensemble"``, ``"mixture"`` or ``"member"``.
         """
         if model_env.mode not in PLANNING_MODES:
             raise ValueError(f"mode={model_env.mode!r} is not a planning mode: use one of {PLANNING_MODES}.")
