@@ -12,7 +12,7 @@ from sb3_dcpu.trust_regions import (
     TrustRegion,
 )
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
 
 register_envs()
 

@@ -13,6 +13,7 @@ import os
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
+import numpy as np
 from gymnasium import spaces
 
 from sb3_dcpu.config import with_defaults
@@ -159,7 +160,7 @@ def configure(params: Mapping[str, Any], env_name: str | None, action_space: spa
     :return: Every name of :data:`SETTINGS` with its value.
     :raises ValueError: For settings that do not fit together, saying which and what to change.
     """
-    settings = {name: params[name] for name in SETTINGS}
+    settings = {name: _plain(params[name]) for name in SETTINGS}
     exploration, inner_optimizer = settings["exploration"], settings["inner_optimizer"]
     if exploration == "ofu" and inner_optimizer in ("bptt", "mpc"):
         raise ValueError(
@@ -183,13 +184,20 @@ def configure(params: Mapping[str, Any], env_name: str | None, action_space: spa
             settings[name] = known(env_name)
     if not isinstance(settings["rollout_length"], int):
         settings["rollout_length"] = tuple(settings["rollout_length"])
-    model = with_defaults("model_kwargs", settings["model_kwargs"], inner_optimizer)
-    settings["model_kwargs"] = {**model, "hidden_sizes": tuple(model["hidden_sizes"])}
-    inner = with_defaults("inner_kwargs", settings["inner_kwargs"], inner_optimizer)
+    model, inner = (
+        {key: _plain(value) for key, value in with_defaults(name, settings[name], inner_optimizer).items()}
+        for name in ("model_kwargs", "inner_kwargs")
+    )
+    settings["model_kwargs"] = {**model, "hidden_sizes": tuple(_plain(width) for width in model["hidden_sizes"])}
     if inner_optimizer == "mpc" and inner["init_std"] is None:
         inner["init_std"] = DEFAULT_INIT_STD[inner["search_space"]]
     settings["inner_kwargs"] = inner
     return settings
+
+
+def _plain(value: Any) -> Any:
+    """A NumPy scalar as the Python number or bool it holds (the checks accept both; the code that runs tests ``int``)."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def fits_in_background(background: bool | str) -> bool:

@@ -329,6 +329,10 @@ class DCPU(OffPolicyAlgorithm):
     ) -> None:
         params = dict(locals())
         validate_hyperparameters(params)  # before any work: the env is not even made yet
+        if env is None and _init_setup_model:
+            raise ValueError("env=None is invalid here: the networks are built for an env's spaces. Give an env or its id.")
+        if isinstance(train_freq, list):  # a YAML file's [n, "episode"]; SB3 takes a tuple
+            train_freq = tuple(train_freq)  # type: ignore[assignment]
         super().__init__(
             policy,
             env,
@@ -397,6 +401,12 @@ class DCPU(OffPolicyAlgorithm):
             raise Unsupported(
                 f"DCPU supports only 1-D Box (continuous) action spaces, got {action_space}. "
                 "Use a continuous-control env, or SB3's DQN/PPO for discrete actions."
+            )
+        if not (np.isfinite(action_space.low).all() and np.isfinite(action_space.high).all()):
+            # The squashed actors act in [-1, 1], rescaled to [low, high]: an infinite bound has no scale.
+            raise Unsupported(
+                f"DCPU needs finite action bounds, got low={action_space.low}, high={action_space.high}. "
+                "Declare the range the env's actions may take (a gymnasium.ActionWrapper with a bounded Box action_space)."
             )
 
     # ------------------------------------------------------------------ model set-up
@@ -675,7 +685,8 @@ class DCPU(OffPolicyAlgorithm):
         params = {**{name: signature[name].default for name in SETTINGS}, **stored, **kwargs}
         for name in ("model_kwargs", "inner_kwargs"):
             params[name] = {**(stored.get(name) or {}), **(kwargs.get(name) or {})}
-        validate_hyperparameters(params)
+        # load's own env and device are checked by the constructor's rules too (neither is stored).
+        validate_hyperparameters({**params, "env": env, "device": device})
         if env is not None:  # wrapped here to read its task; SB3's load keeps a wrapped env as it is
             env = cls._wrap_env(env, params["verbose"])
         settings = configure(params, _env_name(env), params["action_space"])
@@ -867,8 +878,6 @@ class DCPU(OffPolicyAlgorithm):
             self.logger.record(f"{learner.name}/tr_active", int(handed_on.active))
             self.logger.record(f"{learner.name}/improvement", handed_on.improvement)
             self.logger.record(f"{learner.name}/improvement_se", handed_on.improvement_se)
-        eta = learner.trust_region.current_eta()
-        self.logger.record(f"{learner.name}/eta", float("nan") if eta is None else eta)
         if model_env.nonfinite:
             self.logger.record("model/nonfinite_predictions", model_env.nonfinite)
         return omega
@@ -935,6 +944,7 @@ class DCPU(OffPolicyAlgorithm):
             self._fit_dynamics(background=self._fits_in_background)
         policy = self.policy
         policy.actor_prev.load_state_dict(policy.actor.state_dict())  # pi_{t-1}, frozen
+        omega = float("nan")  # the confidence-set width along the last procedure's rollouts (one always runs)
         if self.exploration == "dcpu":
             # Each critic learns from where the critic of the policy its actor starts from is:
             # a procedure's own critic lags its actor by the other procedure's updates.
@@ -944,7 +954,7 @@ class DCPU(OffPolicyAlgorithm):
             if self.local_update:
                 if hand_on_critics:
                     self.local_learner.continue_from(self.conservative_learner)
-                self._improve(self.local_learner, "mean", gradient_steps, batch_size)
+                omega = self._improve(self.local_learner, "mean", gradient_steps, batch_size)
             # Conservative exploration update: pi starts from q_t, under the ensemble.
             policy.hand_on(policy.actor_q, policy.actor)
             if hand_on_critics:
@@ -957,8 +967,9 @@ class DCPU(OffPolicyAlgorithm):
         else:  # ofu: the actor's u picks the next state inside the confidence set
             mode, member = "optimistic", None
         if self._runs_conservative_update:
-            self.rollout_disagreement = self._improve(self.conservative_learner, mode, gradient_steps, batch_size, member)
-            self.logger.record("model/omega", self.rollout_disagreement)
+            omega = self._improve(self.conservative_learner, mode, gradient_steps, batch_size, member)
+        self.rollout_disagreement = omega
+        self.logger.record("model/omega", omega)
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

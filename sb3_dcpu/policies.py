@@ -61,7 +61,7 @@ class EnsembleCritic(BaseModel):
 
 class ValueNetwork(BaseModel):
     """
-    A state-value network ``V(s)`` (the PPO back end's critic).
+    A state-value network ``V(s)`` (the critic of the PPO and BPTT back ends).
 
     :param observation_space: Observation space.
     :param action_space: Action space.
@@ -112,7 +112,7 @@ class DCPUPolicy(SACPolicy):
         control, ``exploration="ofu"``): the actors and critics work on ``(a, u)``, while
         ``predict`` and the real env only ever see ``a``.
     :param value_functions: Also build state-value networks ``value`` (for pi) and
-        ``value_q`` (for q), the critics of the PPO back end.
+        ``value_q`` (for q), the critics of the PPO and BPTT back ends.
     """
 
     actor_q: Actor

@@ -283,17 +283,29 @@ class _ImageObsEnv(gym.Env):
     action_space = spaces.Box(-1, 1, (1,))
 
 
+class _UnboundedActionEnv(gym.Env):
+    observation_space = spaces.Box(-1, 1, (2,))
+    action_space = spaces.Box(-np.inf, np.inf, (1,))
+
+
 @pytest.mark.parametrize(
     "env, match",
     [
         ("CartPole-v1", "Box \\(continuous\\) action"),
         (_DictObsEnv(), "1-D Box observation"),
         (_ImageObsEnv(), "1-D Box observation"),
+        (_UnboundedActionEnv(), "finite action bounds"),
     ],
 )
 def test_unsupported_spaces_raise_a_clear_error(env, match):
     with pytest.raises(ValueError, match=match):
         DCPU("MlpPolicy", env)
+
+
+def test_a_model_without_env_is_refused_unless_it_is_not_built():
+    with pytest.raises(ValueError, match="env=None is invalid here"):
+        DCPU("MlpPolicy", None)
+    assert DCPU("MlpPolicy", None, _init_setup_model=False).env is None  # as SB3's load builds it
 
 
 def test_corrupted_or_foreign_file_raises_a_clear_error(tiny_kwargs, tmp_path):
@@ -425,6 +437,8 @@ def test_exploration_modes_and_ablations(
     header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
     logged = {key.split("/")[0] for key in header if key.endswith("/actor_loss")}
     assert logged == set(prefixes)
+    # Every system logs the confidence-set width along its last procedure's rollouts.
+    assert "model/omega" in header and np.isfinite(model.rollout_disagreement)
     if model.exploration == "psrl":
         assert "psrl/member" in header
     model.save(tmp_path / "m")

@@ -109,7 +109,7 @@ def test_procedures_hand_on_weights_and_adam_moments(tiny_kwargs):
     ],
 )
 def test_each_system_rolls_out_in_its_own_model(tiny_kwargs, kwargs, modes):
-    """Each system's procedures step the model as its definition says (the model env's modes are tested in test_model_env.py)."""
+    """Each system's procedures step the model as its definition says (the modes themselves: test_model_env.py)."""
     model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **kwargs, **tiny_kwargs)
     model.learn(100)
     stepped = []

@@ -49,8 +49,8 @@ def _train_and_evaluate(steps: int, **kwargs) -> float:
 
 
 @pytest.mark.slow
-def test_dcpu_learns_pendulum_within_5000_steps(random_return):
-    # 3,000 steps: the issue allows 5,000; fewer keep the test to a few minutes on 2 cores.
+def test_dcpu_learns_pendulum_within_3000_steps(random_return):
+    # 3,000 steps keep the test to a few minutes on 2 cores.
     # (With one thread on the Xeon this seed is near -500 from 1,500 to 2,500 steps, -117 from 2,750.)
     mean_return = _train_and_evaluate(3000)
     assert mean_return > -400, f"DCPU's return {mean_return:.0f} after 3000 steps is not above -400"

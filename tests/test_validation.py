@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import zipfile
 
 import numpy as np
@@ -26,7 +27,7 @@ FOUND_IN_ZIPS = [
     ("gamma", -1),
     ("exploration", "bogus"),
 ]
-# (parameter, bad value): the values the issue found not rejected clearly first, then at least one per parameter.
+# (parameter, bad value): non-finite numbers first (they pass a plain comparison), then at least one per parameter.
 BAD_VALUES = [
     ("eta1", INF),
     ("learning_rate", INF),
@@ -215,7 +216,11 @@ def test_a_bad_entry_is_a_value_error_naming_the_entry_before_any_work(inner_opt
         ("ent_coef", "auto_0.1"),
         ("ent_coef", 0),
         ("train_freq", (1, "episode")),
+        ("train_freq", [25, "step"]),
         ("batch_size", np.int64(32)),
+        ("rollout_length", np.int64(2)),
+        ("eta1", np.float32(0.1)),
+        ("model_kwargs", dict(ensemble_size=np.int64(3), hidden_sizes=(np.int64(32),), max_epochs=np.int64(3))),
         ("learning_rate", lambda progress: 1e-3 * progress),
         ("eta1", "lin_0.2_0.05"),
         ("action_noise", NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))),
@@ -286,6 +291,14 @@ def test_a_half_written_member_of_a_valid_zip_is_a_clear_error(saved_model, memb
 def test_load_kwargs_are_validated_too(saved_model):
     with pytest.raises(ValueError, match="learning_starts=-5"):
         DCPU.load(saved_model, learning_starts=-5)
+
+
+@pytest.mark.parametrize("name, value", [("device", "gpu"), ("env", 3)])
+def test_loads_own_env_and_device_are_validated_as_the_constructors(saved_model, name, value):
+    with pytest.raises(ValueError, match=re.escape(f"{name}={value!r} is invalid")):
+        DCPU.load(saved_model, **{name: value})
+    with pytest.raises(ValueError, match=re.escape(f"{name}={value!r} is invalid")):
+        DCPU(**{"policy": "MlpPolicy", "env": "Pendulum-v1", name: value})
 
 
 def test_load_for_inference_with_a_zero_learning_rate(saved_model):

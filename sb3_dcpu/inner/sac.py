@@ -26,7 +26,7 @@ class ConstrainedSAC(EntropyRegularized):
 
     It owns its entropy coefficient (learned as SB3's SAC does, ``ent_coef="auto"``).
 
-    :param name: Logger prefix (``"local"`` or ``"conservative"``).
+    :param name: Logger prefix (``"local"``, ``"conservative"``, or the system's: ``"greedy"``, ``"psrl"``, ``"ofu"``).
     :param actor: The policy being optimized.
     :param reference: The frozen policy of the trust region.
     :param critic: Critic valuing ``actor``.
