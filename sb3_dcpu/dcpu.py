@@ -447,10 +447,11 @@ class DCPU(OffPolicyAlgorithm):
 
         self.local_trust_region = make_trust_region(self.eta1, "eta1", self.eta2_alpha)
         self.conservative_trust_region = make_trust_region(self.eta2, "eta2", self.eta2_alpha)
+        # greedy, psrl and ofu log their single update under their own name; the KL to
+        # pi_{t-1} of their unconstrained update is only logged (how far one iteration moves).
+        update_name = "conservative" if self.exploration == "dcpu" else self.exploration
         self.local_trust_region.setup("local", self.device, self.dual_learning_rate)
-        self.conservative_trust_region.setup(
-            "conservative" if self.exploration == "dcpu" else self.exploration, self.device, self.dual_learning_rate
-        )
+        self.conservative_trust_region.setup(update_name, self.device, self.dual_learning_rate)
 
         # The planner of the mpc back end (its learners distil it; predict and learn can act with it).
         self.planner: ModelPredictiveControl | None = None
@@ -465,9 +466,6 @@ class DCPU(OffPolicyAlgorithm):
                 search_space=mpc["search_space"],
                 gamma=self.gamma,
             )
-        # greedy, psrl and ofu log their single update under their own name; the KL to
-        # pi_{t-1} of their unconstrained update is only logged (how far one iteration moves).
-        update_name = "conservative" if self.exploration == "dcpu" else self.exploration
         policy = self.policy
         conservative_reference = policy.actor_q if self.exploration == "dcpu" else policy.actor_prev
         self.local_learner = self._make_learner("local", policy.actor_q, policy.actor_prev, self.local_trust_region, True)
