@@ -1,4 +1,4 @@
-# benchmarks/results/peers_walker2d.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/peers_walker2d.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/peers_walker2d.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/peers_walker2d.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
 # Issue 19's peers on Walker2d-v5, with peers_halfcheetah's protocol: SB3's SAC first (rl-zoo3's
 # hyperparameters where it has them, SB3's defaults otherwise), 100,000 steps, evaluation
 # every 5,000 steps over 10 episodes; TQC and CrossQ are appended with --algos as time allows.
