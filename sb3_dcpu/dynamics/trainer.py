@@ -234,9 +234,8 @@ class ModelTrainer:
         held = holdout.to(device=device, dtype=th.bool) if n >= 10 else th.zeros_like(holdout, dtype=th.bool)
         # Past the cap, the first max_holdout held rows stay the holdout and the later ones are
         # trained on: they were never trained on before, and data left out of both is wasted.
-        held_idx = th.nonzero(held).reshape(-1)
-        train_idx = th.cat([th.nonzero(~held).reshape(-1), held_idx[self.max_holdout :]]).sort().values
-        return train_idx, held_idx[: self.max_holdout]
+        held = held & (held.cumsum(dim=0) <= self.max_holdout)
+        return th.nonzero(~held).reshape(-1), th.nonzero(held).reshape(-1)
 
 
 __all__ = ["FitStats", "ModelTrainer"]
