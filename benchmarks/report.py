@@ -387,7 +387,8 @@ at or above X; medians over seeds, with the range in brackets; a seed that never
 counts as infinitely slow. "Largest drop after ≥ X" is the paper's monotonic improvement:
 the largest fall between consecutive evaluations once a run has reached X, and "evaluations
 that drop" the share of consecutive evaluations whose return falls. SAC runs with rl-zoo3's
-hyperparameters for the env, or SB3's defaults where the zoo has none; DCPU with
+hyperparameters for the env, or the library's defaults where the zoo has none (with
+`learning_starts` 10,000, or 1,000 for a budget under 100,000 steps); DCPU with
 `zoo_hyperparams/dcpu.yml`'s entry at the run's commit. The paper's other systems and
 DCPU's ablations are DCPU's configuration with one change (`benchmarks/algos.py`), at equal
 compute: a system with one policy procedure takes twice the updates and model rollouts per
@@ -400,8 +401,8 @@ project's gymnasium and MuJoCo and a Hydra that imports on Python 3.11), with mb
 configs for HalfCheetah, Hopper and Walker2d on the v5 tasks, evaluated by the same protocol
 (`benchmarks/protocol.py`): `.venv-mbrl/bin/python -m benchmarks.mbrl_mbpo --env
 HalfCheetah-v5 --seeds 0 1 2 --steps 20000`. Its budget counts every real env step, its
-5,000 random exploration steps included. `greedy` is DCPU's code at MBPO's settings, a
-stand-in named for what it is.
+5,000 random exploration steps included. `mbpo-like` is `greedy` (DCPU's configuration with
+MBPO's sampler) at MBPO's settings, a stand-in named for what it is.
 
 **An experiment is a file** of the benchmark's options in `benchmarks/experiments/`, named
 for its result file; each footer gives the command that reruns it. Runs are added to a
