@@ -1,6 +1,6 @@
 """The headline comparison: several tasks' sample-efficiency results in one table and one figure.
 
-Each system (a run's ``algo``, with its spec's overrides other than ``steps``) gets a row at
+Each system (a run's algorithm, with its spec's overrides other than ``steps``) gets a row at
 the headline budget, and another at each longer budget its runs went to (SAC at 500,000
 steps, say); each task a column. A cell is the median return over seeds at that budget, its
 range and the number of seeds, and the median real env steps per training second up to it.
@@ -13,18 +13,23 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.algos import AlgoSpec
+from benchmarks.algos import PEERS, AlgoSpec
 from benchmarks.common import pyplot
 
 
 def _system(run: dict[str, Any]) -> str:
-    """The run's algorithm with its overrides: a budget is a row of its own, a changed setting another system."""
+    """
+    The run's algorithm with its overrides: a budget is a row of its own, a changed setting
+    another system. DCPU's variants (``greedy``, ``mbpo-like``, ...) all run the class DCPU:
+    they are named by their spec, DCPU itself and the peers by their class.
+    """
     try:
-        overrides = AlgoSpec.parse(run["label"]).overrides
+        spec = AlgoSpec.parse(run["label"])
     except ValueError:  # a runner of its own (mbrl-lib's MBPO) labels its runs by its own name
         return run["algo"]
-    settings = ", ".join(f"{key}={value!r}" for key, value in overrides.items())
-    return f"{run['algo']} ({settings})" if settings else run["algo"]
+    name = run["algo"] if spec.name in ("dcpu", *PEERS) else spec.name
+    settings = ", ".join(f"{key}={value!r}" for key, value in spec.overrides.items())
+    return f"{name} ({settings})" if settings else name
 
 
 def _grouped(results: list[dict[str, Any]]) -> tuple[list[str], list[str], dict[tuple[str, str], list[dict[str, Any]]]]:
@@ -97,10 +102,12 @@ def headline_plot(results: list[dict[str, Any]], path: Path) -> Path:
             seeds = groups.get((system, env), [])
             if not seeds:
                 continue
-            n = min(len(run["points"]) for run in seeds)  # the steps every seed evaluated at
-            returns = np.array([[point["return"] for point in run["points"][:n]] for run in seeds])
-            steps = np.array([point["steps"] for point in seeds[0]["points"][:n]])
-            hours = np.median([[point["train_seconds"] / 3600 for point in run["points"][:n]] for run in seeds], axis=0)
+            # The steps every seed evaluated at, matched by step (not by position in the curve).
+            common = sorted(set.intersection(*({point["steps"] for point in run["points"]} for run in seeds)))
+            at = [[_point_at(run, step) for step in common] for run in seeds]
+            returns = np.array([[point["return"] for point in points] for points in at])
+            steps = np.array(common)
+            hours = np.median([[point["train_seconds"] / 3600 for point in points] for points in at], axis=0)
             for row, x in enumerate((steps, hours)):
                 ax = axes[row][column]
                 ax.plot(x, np.median(returns, axis=0), color=colors(index), label=f"{system} ({len(seeds)} seeds)")

@@ -90,7 +90,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from benchmarks.common import RESULTS, replace_atomically, run_info, write_json
+from benchmarks.common import RESULTS, code_version, replace_atomically, run_info, write_json
 from benchmarks.protocol import Curve, eval_protocol, random_return, run_record
 
 LABEL = "mbpo-mbrl-lib"
@@ -535,6 +535,7 @@ def train_mbpo(
         # An epoch has just ended (the loop breaks early only at the end of the budget): the next
         # one starts with a reset, so the env's physics need not be saved, only its generators.
         if checkpoint is not None and real_steps < steps and epoch % checkpoint.every == 0:
+            saving = time.perf_counter()
             checkpoint.save(
                 {
                     "agent": agent,
@@ -549,6 +550,7 @@ def train_mbpo(
                     "cfg": cfg,
                 }
             )
+            evaluator.exclude(time.perf_counter() - saving)  # saving is not training
     evaluator.finish(real_steps)
     return evaluator
 
@@ -568,7 +570,12 @@ def run_one(args: argparse.Namespace, seed: int, experiment: str) -> dict[str, A
     checkpoint = None
     if args.checkpoint_dir is not None:
         every = checkpoint_epochs(args.checkpoint_freq, cfg.overrides.epoch_length)
-        settings = {**flat_hyperparameters(cfg), "eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes}
+        settings = {
+            **flat_hyperparameters(cfg),
+            "eval_freq": args.eval_freq,
+            "eval_episodes": args.eval_episodes,
+            "code_version": code_version(),  # a finished run's record is of the code that made it
+        }
         checkpoint = Checkpoint.for_seed(args.checkpoint_dir, experiment, seed, every, settings)
         record = checkpoint.finished() if args.resume else None
         if record is not None:

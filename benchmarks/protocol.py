@@ -79,7 +79,8 @@ def random_return(env_id: str, max_episode_steps: int | None, episodes: int) -> 
 class Curve:
     """
     One run's evaluation curve: a point per evaluation (steps, mean return, its std, training
-    seconds so far), with the clock counting training only. Each point is printed as it is
+    seconds so far), with the clock counting training only: evaluations and checkpoint saves
+    (:meth:`exclude`) are left off it. Each point is printed as it is
     measured (after ``tag``), so that a run of hours shows its progress and one that is
     interrupted leaves its curve in the log.
 
@@ -93,7 +94,7 @@ class Curve:
         self.episodes = episodes
         self.tag = tag
         self.points: list[dict[str, float]] = []
-        self.eval_seconds = 0.0
+        self.untimed_seconds = 0.0  # evaluations and saves of this sitting
         self.earlier_seconds = 0.0  # training seconds of the sittings before this one
         self.start = time.perf_counter()
 
@@ -102,11 +103,15 @@ class Curve:
         self.start = time.perf_counter() - self.earlier_seconds
 
     def train_seconds(self) -> float:
-        return time.perf_counter() - self.start - self.eval_seconds
+        return time.perf_counter() - self.start - self.untimed_seconds
+
+    def exclude(self, seconds: float) -> None:
+        """Leave ``seconds`` spent on something other than training (a checkpoint's save) off the clock."""
+        self.untimed_seconds += seconds
 
     def curve_state(self) -> dict[str, Any]:
         """The points and the seconds so far, for a checkpoint: :meth:`restore_curve` continues from them."""
-        return {"points": self.points, "train_seconds": self.train_seconds(), "eval_seconds": self.eval_seconds}
+        return {"points": self.points, "train_seconds": self.train_seconds(), "untimed_seconds": self.untimed_seconds}
 
     def restore_curve(self, state: dict[str, Any]) -> None:
         """
@@ -117,7 +122,7 @@ class Curve:
         """
         self.points = list(state["points"])
         self.earlier_seconds = state["train_seconds"]
-        self.eval_seconds = 0.0  # the earlier sittings' are out of earlier_seconds already
+        self.untimed_seconds = 0.0  # the earlier sittings' are out of earlier_seconds already
 
     def evaluate(self, policy: Callable[[Any], Any], steps: int) -> None:
         """Add the point of ``policy`` after ``steps`` real steps; its seconds are not training's."""
@@ -127,8 +132,8 @@ class Curve:
             "steps": int(steps),
             "return": float(np.mean(returns)),
             "return_std": float(np.std(returns)),
-            "train_seconds": started - self.start - self.eval_seconds,
+            "train_seconds": started - self.start - self.untimed_seconds,
         }
-        self.eval_seconds += time.perf_counter() - started
+        self.exclude(time.perf_counter() - started)
         self.points.append(point)
         print(f"{self.tag}: return {point['return']:.1f} at {steps} steps, {point['train_seconds']:.0f} s", flush=True)

@@ -376,13 +376,17 @@ PAGE_HEAD = """# Benchmarks
 Every figure is measured by a script in `benchmarks/` on this project's machines (2-core
 VMs, 24 GiB, no GPU, torch's CPU build); each table's footer gives the command, the commit
 and the CPU. Compare figures within one machine only. Each learning run is pinned to one
-core with one torch thread; the other core ran other work, so wall-clock figures carry that
-noise.
+core (each run's record says which) with one torch thread; the other core ran other work, so
+wall-clock figures carry that noise.
 
 **Protocol, fixed before the runs** (`benchmarks/sample_efficiency.py`): every
-`--eval-freq` real steps the deterministic policy plays 5 episodes on a separate env whose
-resets are seeded 10000-10004 (the same episodes for every algorithm and seed); the time
-axis is training time (evaluation time subtracted). "Steps to ≥ X" is the first evaluation
+`--eval-freq` real steps the deterministic policy plays `--eval-episodes` episodes (each
+table's header says how many) on a separate env whose resets are seeded 10000, 10001, ...
+(the same episodes for every algorithm and seed); the time axis is training time (evaluation
+time subtracted, and in the runs whose record has `resumed_at` checkpoint saves too). The
+evaluation at step k comes before the training step due at k: DCPU's policy there has
+trained on the data up to its previous iteration (`train_freq` steps earlier), SAC's up to
+step k-1. "Steps to ≥ X" is the first evaluation
 at or above X; medians over seeds, with the range in brackets; a seed that never gets there
 counts as infinitely slow. "Largest drop after ≥ X" is the paper's monotonic improvement:
 the largest fall between consecutive evaluations once a run has reached X, and "evaluations

@@ -5,34 +5,41 @@
 flags beside it override) runs every (algorithm, seed) pair on this machine, evaluates each
 run every ``--eval-freq`` real steps with a fixed protocol, and writes
 ``benchmarks/results/<experiment>.json`` and ``<experiment>.png``. The protocol, fixed
-before any run: the deterministic policy, 5 episodes whose resets are seeded 10_000,
+before any run: the deterministic policy, ``--eval-episodes`` episodes whose resets are seeded 10_000,
 10_001, ... (the same episodes for every algorithm and seed), on an env separate from the
 training env. Wall-clock time is training time: the time spent in evaluations is subtracted.
 A uniformly random policy is evaluated on the same episodes. A DCPU run's record also
 summarizes its trust regions (:func:`benchmarks.trust_region.summarize`, per procedure): how
 often the policy handed on went past eta, and how often an active trust region ended in band.
 
-``--workers 2`` runs two runs at a time, each pinned to its own core with ``--threads``
-torch threads; the JSON records which. ``--append`` adds runs to an existing experiment
+Every run is pinned to one core (``--workers 2`` runs two at a time, each on its own core; one
+worker pins itself to the lowest core it may use) with ``--threads`` torch threads; the JSON
+records which. ``--append`` adds runs to an existing experiment
 file (a run with the same label and seed is replaced), so that an experiment can be grown;
 it refuses a file whose runs are of another code version
 (:func:`benchmarks.common.code_version`), so that a file's figures come from one code.
 
 ``--checkpoint-dir DIR`` saves each run every ``--checkpoint-freq`` steps (the model, its
-replay buffer and the evaluation curve so far, each written atomically), and ``--resume``
+replay buffer and the evaluation curve so far; :class:`Checkpoint`), and ``--resume``
 continues every run from its checkpoint: a run longer than a sitting is stopped (or
 killed) and continued later, losing at most one checkpoint interval. It refuses a
-checkpoint of another code version, so that the result file's commit is every sitting's. A resumed run restarts
-the episode it was in and draws new random numbers, so it is not bit for bit the run it
-would have been.
+checkpoint of another code version or protocol, so that the result file's commit and
+protocol are every sitting's. A resumed run restarts the episode it was in and draws new
+random numbers, so it is not bit for bit the run it would have been
+(``benchmarks.resume_drift`` measures by how much); its record lists the steps it was
+resumed at (``resumed_at``). Saving is off the training clock, as evaluations are.
 """
 
 import argparse
+import contextlib
 import functools
 import hashlib
 import json
 import multiprocessing
 import os
+import shutil
+import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -123,24 +130,34 @@ class EvalEvery(Curve, BaseCallback):
         self.evaluate(lambda obs: self.model.predict(obs, deterministic=True, **kwargs)[0], self.num_timesteps)
 
 
+# What a saved run must be resumed with (its code version too): its result file records one of each.
+RESUME_SETTINGS = ("code_version", "env", "max_episode_steps", "eval_freq", "eval_episodes")
+
+
 class Checkpoint:
     """
-    Where one run is saved: ``model.zip``, ``replay_buffer.pkl`` and ``curve.json`` (the points,
-    the seconds so far), the curve written last so that it never names a step the model lacks.
+    Where one run is saved. Each save writes ``model.zip`` and ``replay_buffer.pkl`` into a
+    folder of its own (``step_<N>/``), then ``curve.json`` (the points, the seconds so far,
+    the settings and which folder holds the run), atomically, then deletes the older folders:
+    a kill at any moment leaves ``curve.json`` naming a whole save, so a run loses at most one
+    interval.
 
-    A run resumes only at the code version that saved it, since the result file records the
-    commit of its last sitting alone.
+    A run resumes only at the code version and with the settings that saved it (env, episode
+    horizon, evaluation protocol), since the result file records one of each.
 
     :param folder: The run's own folder.
     :param freq: Real steps between saves.
-    :param version: The checkout's code version (:func:`benchmarks.common.code_version`).
+    :param settings: What the run must be resumed with: the code version
+        (:func:`benchmarks.common.code_version`) and the protocol's options.
     """
 
-    def __init__(self, folder: Path, freq: int, version: str | None) -> None:
+    def __init__(self, folder: Path, freq: int, settings: dict[str, Any]) -> None:
         self.folder = folder
         self.freq = freq
-        self.version = version
+        self.settings = settings
         self.saved_at = 0
+        self.resumed_at: list[int] = []
+        """The steps this run was resumed at, over every sitting."""
 
     @property
     def next_save(self) -> int:
@@ -153,46 +170,67 @@ class Checkpoint:
             return None
         # A spec can hold any character: the folder is named by its digest.
         digest = hashlib.sha1(job["spec"].encode()).hexdigest()[:12]
-        return cls(Path(job["checkpoint_dir"]) / f"{digest}_seed{job['seed']}", job["checkpoint_freq"], job["code_version"])
+        settings = {key: job[key] for key in RESUME_SETTINGS}
+        return cls(Path(job["checkpoint_dir"]) / f"{digest}_seed{job['seed']}", job["checkpoint_freq"], settings)
 
-    def check_version(self) -> None:
-        """Refuse a saved run of another code version (or of one not recorded)."""
+    def check(self) -> None:
+        """Refuse a saved run of another code version (or of one not recorded), or of other settings."""
         path = self.folder / "curve.json"
         if not path.exists():
             return
-        saved = json.loads(path.read_text()).get("code_version")
-        if saved is None or saved != self.version:
+        saved = json.loads(path.read_text()).get("settings", {})
+        version, saved_version = self.settings["code_version"], saved.get("code_version")
+        if saved_version is None or saved_version != version:
             raise ValueError(
-                f"{self.folder} was saved by code version {saved or 'not recorded'}, this checkout is code version "
-                f"{self.version or 'unknown (not a git checkout)'}: resume it from the checkout that started it "
+                f"{self.folder} was saved by code version {saved_version or 'not recorded'}, this checkout is code version "
+                f"{version or 'unknown (not a git checkout)'}: resume it from the checkout that started it "
                 f"(git worktree add --detach DIR <its commit>), or delete the folder to start that run afresh."
+            )
+        changed = sorted(key for key in RESUME_SETTINGS if saved.get(key) != self.settings[key])
+        if changed:
+            raise ValueError(
+                f"{self.folder} was saved with other {', '.join(changed)} ("
+                + ", ".join(f"{key}={saved.get(key)!r}" for key in changed)
+                + "): resume it with the options it was started with, or delete the folder to start that run afresh."
             )
 
     def save(self, model: BaseAlgorithm, evaluator: "EvalEvery") -> None:
-        self.folder.mkdir(parents=True, exist_ok=True)
-        model.save(self.folder / "model.zip")
-        model.save_replay_buffer(self.folder / "replay_buffer.pkl")
+        started = time.perf_counter()
+        steps = int(model.num_timesteps)
+        folder = self.folder / f"step_{steps}"
+        folder.mkdir(parents=True, exist_ok=True)
+        model.save(folder / "model.zip")
+        model.save_replay_buffer(folder / "replay_buffer.pkl")
+        evaluator.exclude(time.perf_counter() - started)
         curve = {
-            "steps": int(model.num_timesteps),
-            "code_version": self.version,
+            "steps": steps,
+            "folder": folder.name,
+            "settings": self.settings,
+            "resumed_at": self.resumed_at,
             **evaluator.curve_state(),
             "handed_on": evaluator.handed_on,
         }
         replace_atomically(self.folder / "curve.json", lambda tmp: tmp.write_text(json.dumps(curve)))
-        self.saved_at = int(model.num_timesteps)
+        for old in self.folder.glob("step_*"):
+            if old != folder:
+                shutil.rmtree(old)
+        self.saved_at = steps
 
     def restore(self, algo_class: type[BaseAlgorithm], env: gym.Env, evaluator: "EvalEvery") -> BaseAlgorithm | None:
         """The saved model with its replay buffer, the evaluator back at its saved curve; ``None`` if nothing is saved."""
         path = self.folder / "curve.json"
         if not path.exists():
             return None
+        self.check()
         curve = json.loads(path.read_text())
-        model = algo_class.load(self.folder / "model.zip", env=env)
-        model.load_replay_buffer(self.folder / "replay_buffer.pkl")
+        folder = self.folder / curve["folder"]
+        model = algo_class.load(folder / "model.zip", env=env)
+        model.load_replay_buffer(folder / "replay_buffer.pkl")
         if model.num_timesteps != curve["steps"]:
-            raise ValueError(f"{self.folder}: the model is at {model.num_timesteps} steps, its curve at {curve['steps']}.")
+            raise ValueError(f"{folder}: the model is at {model.num_timesteps} steps, its curve at {curve['steps']}.")
         evaluator.restore_curve(curve)
         self.saved_at = curve["steps"]
+        self.resumed_at = [*curve["resumed_at"], curve["steps"]]
         evaluator.handed_on = curve.get("handed_on")
         return model
 
@@ -226,9 +264,13 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     remaining = budget - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=evaluator, reset_num_timesteps=False)
+    else:  # restored at its budget: the clock resumes at the saved seconds for a last point
+        evaluator.start_clock()
     if evaluator.points[-1]["steps"] != model.num_timesteps:  # the last point at the end of the budget
         evaluator._evaluate()
     record = run_record(spec.label, algo_class.__name__, job["seed"], evaluator.points, kwargs, source, th.get_num_threads())
+    if checkpoint is not None:
+        record["resumed_at"] = checkpoint.resumed_at
     timings = getattr(model, "timings", None)
     if timings:
         record["timings"] = dict(timings)
@@ -241,6 +283,20 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         flush=True,
     )
     return record
+
+
+@contextlib.contextmanager
+def one_core() -> Iterator[None]:
+    """This process on the lowest core it may use, as a worker is on its own: no second core for a background fit."""
+    if not hasattr(os, "sched_setaffinity"):
+        yield
+        return
+    allowed = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(allowed)})
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, allowed)
 
 
 def _pin_to_core(cores: Any) -> None:
@@ -289,14 +345,17 @@ def plot(result: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def appendable(path: Path, env_id: str, protocol: dict[str, Any], version: str | None) -> dict[str, Any] | None:
+def appendable(
+    path: Path, env_id: str, max_episode_steps: int | None, protocol: dict[str, Any], version: str | None
+) -> dict[str, Any] | None:
     """
     The result file at ``path`` to add runs to (``None`` if there is none yet), refused unless
-    its runs share the new runs' env, evaluation protocol and code version: one file holds one
-    experiment at one version of the code.
+    its runs share the new runs' env, episode horizon, evaluation protocol and code version:
+    one file holds one experiment at one version of the code.
 
     :param path: The result file.
     :param env_id: The new runs' env.
+    :param max_episode_steps: Their episode horizon (``None``: the env's own).
     :param protocol: The new runs' evaluation protocol.
     :param version: The code version of this checkout (:func:`benchmarks.common.code_version`).
     """
@@ -305,6 +364,11 @@ def appendable(path: Path, env_id: str, protocol: dict[str, Any], version: str |
     previous = json.loads(path.read_text())
     if previous["env"] != env_id or previous["protocol"] != protocol:
         raise ValueError(f"{path} holds another env or eval protocol: use another --experiment name.")
+    if previous.get("max_episode_steps") != max_episode_steps:
+        raise ValueError(
+            f"{path} holds runs with --max-episode-steps {previous.get('max_episode_steps')}, not {max_episode_steps}: "
+            "use that horizon, or another --experiment name."
+        )
     versions = sorted({invocation.get("code_version") or "not recorded" for invocation in previous["invocations"]})
     if version is None or versions != [version]:
         raise ValueError(
@@ -362,7 +426,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     path = args.out_dir / f"{experiment}.json"
     protocol = eval_protocol(args.eval_freq, args.eval_episodes)
     if args.append:  # refused here, not after hours of runs
-        appendable(path, args.env, protocol, invocation["code_version"])
+        appendable(path, args.env, args.max_episode_steps, protocol, invocation["code_version"])
     jobs = [
         {
             "spec": spec,
@@ -383,7 +447,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ]
     if args.resume:  # refused here, not after hours of other runs
         for job in jobs:
-            Checkpoint.for_job(job).check_version()
+            Checkpoint.for_job(job).check()
     if args.workers > 1:
         context = multiprocessing.get_context("spawn")
         cores = context.Manager().Queue()
@@ -393,7 +457,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         with ProcessPoolExecutor(args.workers, context, initializer=_pin_to_core, initargs=(cores,)) as pool:
             runs = list(pool.map(run_one, jobs))
     else:
-        runs = [run_one(job) for job in jobs]
+        with one_core():
+            runs = [run_one(job) for job in jobs]
 
     result: dict[str, Any] = {
         "kind": "sample_efficiency",
@@ -407,7 +472,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "runs": [],
     }
     # Read again: another sitting may have added runs meanwhile.
-    previous = appendable(path, args.env, protocol, invocation["code_version"]) if args.append else None
+    previous = (
+        appendable(path, args.env, args.max_episode_steps, protocol, invocation["code_version"]) if args.append else None
+    )
     if previous is not None:
         new = {(run["label"], run["seed"]) for run in runs}
         result["invocations"] = previous["invocations"]

@@ -8,6 +8,7 @@ import json
 import re
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import gymnasium as gym
@@ -25,6 +26,7 @@ from benchmarks import (
     mbrl_mbpo,
     memory,
     micro,
+    protocol,
     report,
     resume_drift,
     sample_efficiency,
@@ -230,7 +232,7 @@ def _build_each(specs: list[str], env_id: str, horizon: int | None, steps: int) 
         algo_class("MlpPolicy", env, **kwargs, _init_setup_model=False)
 
 
-@pytest.mark.parametrize("change", ["protocol", "code version", "code version not recorded"])
+@pytest.mark.parametrize("change", ["protocol", "horizon", "code version", "code version not recorded"])
 def test_append_refuses_another_protocol_or_code_version(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, change: str) -> None:
     argv = ["--algos", f"dcpu:{TINY_DCPU}", "--seeds", "0", "--steps", "50", "--eval-freq", "50"]
     argv += ["--eval-episodes", "1", "--out-dir", str(tmp_path), "--experiment", "x"]
@@ -239,6 +241,9 @@ def test_append_refuses_another_protocol_or_code_version(tmp_path: Path, monkeyp
     if change == "protocol":
         argv[argv.index("--eval-episodes") + 1] = "2"
         match = "another env or eval protocol"
+    elif change == "horizon":
+        argv += ["--max-episode-steps", "100"]
+        match = "with --max-episode-steps None, not 100"
     else:
         result = json.loads(path.read_text())
         recorded = "0" * 40 if change == "code version" else None
@@ -430,8 +435,8 @@ def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: 
     with pytest.raises(KeyboardInterrupt):
         sample_efficiency.main(argv)
     # The checkpoint at 100 steps holds all 100 transitions (the 100th is stored after _on_step).
-    (saved,) = (tmp_path / "ckpt" / "stopped").glob("*_seed0/replay_buffer.pkl")  # DCPU's: SAC's run comes after
-    assert load_from_pkl(saved).size() == 100
+    (saved,) = (tmp_path / "ckpt" / "stopped").glob("*_seed0/step_*/replay_buffer.pkl")  # DCPU's: SAC's run comes after
+    assert load_from_pkl(saved).size() == 100 and saved.parent.name == "step_100"  # the older saves are gone
     monkeypatch.setattr(sample_efficiency.EvalEvery, "_on_step", original)
     result = sample_efficiency.main([*argv, "--resume"])
     run = next(run for run in result["runs"] if run["algo"] == "DCPU")
@@ -442,17 +447,62 @@ def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: 
         assert run["trust_region"][procedure]["iterations"] == alone["trust_region"][procedure]["iterations"] > 0
     # The first sitting's curve up to its last checkpoint (100 steps), then the resumed steps: no point twice.
     assert [p["steps"] for p in run["points"]] == [0, 50, 100, 150] and run["steps"] == 150
+    assert run["resumed_at"] == [100] and "resumed_at" not in alone
     times = [p["train_seconds"] for p in run["points"]]
     assert times == sorted(times)
     # A run already at its budget is not trained again.
     again = sample_efficiency.main([*argv, "--resume"])
     assert [r["points"] for r in again["runs"]] == [r["points"] for r in result["runs"]]
+    # Nor another protocol or horizon: the result file would claim the new one for the old curve.
+    for flag, value in (("--eval-episodes", "2"), ("--max-episode-steps", "100")):
+        changed = [*argv, flag, value, "--resume"]
+        monkeypatch.setattr(sample_efficiency, "run_one", lambda job: pytest.fail("a run started"))
+        with pytest.raises(ValueError, match=f"saved with other {flag[2:].replace('-', '_')}"):
+            sample_efficiency.main(changed)
+        monkeypatch.undo()
     # Another version of the code does not continue these runs: refused before any run starts.
     info = sample_efficiency.run_info
     monkeypatch.setattr(sample_efficiency, "run_info", lambda *a: {**info(*a), "code_version": "another"})
     monkeypatch.setattr(sample_efficiency, "run_one", lambda job: pytest.fail("a run started"))
     with pytest.raises(ValueError, match="this checkout is code version another"):
         sample_efficiency.main([*argv, "--resume"])
+
+
+def test_a_run_killed_while_it_saves_resumes_from_its_previous_save(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    argv = ["--env", "Pendulum-v1", "--algos", f"dcpu:{TINY_DCPU}", "--seeds", "0", "--steps", "150"]
+    argv += ["--eval-freq", "50", "--eval-episodes", "1", "--out-dir", str(tmp_path), "--experiment", "killed"]
+    argv += ["--checkpoint-dir", str(tmp_path / "ckpt"), "--checkpoint-freq", "50"]
+    original = DCPU.save_replay_buffer
+
+    def killed_at_100(self, path):
+        if self.num_timesteps == 100:  # the model of step 100 is written, its replay buffer half of it
+            Path(path).write_bytes(b"half a pickle")
+            raise KeyboardInterrupt
+        original(self, path)
+
+    monkeypatch.setattr(DCPU, "save_replay_buffer", killed_at_100)
+    with pytest.raises(KeyboardInterrupt):
+        sample_efficiency.main(argv)
+    monkeypatch.setattr(DCPU, "save_replay_buffer", original)
+    (run_folder,) = (tmp_path / "ckpt" / "killed").iterdir()
+    assert json.loads((run_folder / "curve.json").read_text())["folder"] == "step_50"
+    (run,) = sample_efficiency.main([*argv, "--resume"])["runs"]
+    assert run["resumed_at"] == [50] and [p["steps"] for p in run["points"]] == [0, 50, 100, 150]
+    # The half-written save is gone with the older ones once the run saves whole again (at its end).
+    assert sorted(path.name for path in run_folder.glob("step_*")) == ["step_150"]
+
+
+def test_the_training_clock_leaves_out_evaluations_and_saves(monkeypatch: pytest.MonkeyPatch) -> None:
+    env = gym.make("Pendulum-v1")
+    clock = iter([0.0, 10.0, 30.0, 32.0, 40.0, 40.0])  # start, an evaluation from 10 to 30 s, then read at 32 and 40 s
+    monkeypatch.setattr(protocol, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
+    monkeypatch.setattr(protocol, "evaluate", lambda policy, env, episodes: [0.0])
+    curve = protocol.Curve(env, episodes=1)
+    curve.evaluate(None, 0)
+    assert curve.points[0]["train_seconds"] == 10.0
+    assert curve.train_seconds() == 12.0  # 32 s less the 20 s evaluation
+    curve.exclude(3.0)  # a save of 3 s
+    assert curve.train_seconds() == 17.0 and curve.curve_state()["untimed_seconds"] == 23.0
 
 
 def test_resume_drift_compares_a_resumed_run_with_the_same_seed_left_alone(tmp_path: Path) -> None:
@@ -632,7 +682,10 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
     cheetah_long = _curve_result("Cheetah", [("SAC", 0, [0, 5, 10, 20, 40], 0.02)])
     hopper = _curve_result("Hopper", [("DCPU", 0, [0, 1, 30], 0.1), ("DCPU", 1, [0, 2, 50], 0.1), ("DCPU", 0, [0, 0, 7], 0.1)])
     hopper["runs"][2]["label"] = "dcpu:eta2=None"  # an ablation is a system of its own
-    table = headline_table([cheetah_short, cheetah_long, hopper], budget=200)
+    # DCPU's variants run the class DCPU too: each is a system of its own, named by its spec.
+    variants = _curve_result("Hopper", [("DCPU", 0, [0, 3, 60], 0.1), ("DCPU", 0, [0, 4, 70], 0.1)])
+    variants["runs"][0]["label"], variants["runs"][1]["label"] = "greedy", "mbpo-like"
+    table = headline_table([cheetah_short, cheetah_long, hopper, variants], budget=200)
     rows = {tuple(cell.strip() for cell in line.split("|")[1:3]): line.split("|")[3:-1] for line in table.splitlines()[4:]}
     assert table.splitlines()[2] == "| system | budget (steps) | Cheetah | Hopper |"
     assert [cell.strip() for cell in rows["SAC", "200"]] == ["11 [10 – 12] (2), 75.0/s", "–"]
@@ -640,16 +693,18 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
     # DCPU's Cheetah run stopped at 100 steps: it has no return at the budget.
     assert [cell.strip() for cell in rows["DCPU", "200"]] == ["–", "40 [30 – 50] (2), 10.0/s"]
     assert [cell.strip() for cell in rows["DCPU (eta2=None)", "200"]] == ["–", "7 (1), 10.0/s"]
-    assert len(rows) == 4
-    figure = headline_plot([cheetah_short, cheetah_long, hopper], tmp_path / "headline.png")
+    assert [cell.strip() for cell in rows["greedy", "200"]] == ["–", "60 (1), 10.0/s"]
+    assert [cell.strip() for cell in rows["mbpo-like", "200"]] == ["–", "70 (1), 10.0/s"]
+    assert len(rows) == 6
+    figure = headline_plot([cheetah_short, cheetah_long, hopper, variants], tmp_path / "headline.png")
     assert figure.read_bytes()[:8] == PNG_SIGNATURE
 
-    for stem, result in (("short", cheetah_short), ("long", cheetah_long), ("hopper", hopper)):
+    for stem, result in (("short", cheetah_short), ("long", cheetah_long), ("hopper", hopper), ("variants", variants)):
         (tmp_path / f"{stem}.json").write_text(json.dumps(result))
     readme, page = tmp_path / "README.md", tmp_path / "page.md"
     readme.write_text(f"intro\n{report.BEGIN}\nold\n{report.END}\n")
     argv = ["--results", str(tmp_path), "--out", str(page), "--readme", str(readme), "--budget", "200", "--headline"]
-    report.main([*argv, "short", "long", "hopper"])
+    report.main([*argv, "short", "long", "hopper", "variants"])
     block = readme.read_text().split(report.BEGIN)[1]
     assert table in block and "`short.json` (at commit aaaaaaa)" in block and "](headline.png)" in block
     (tmp_path / "profile.json").write_text(json.dumps({"kind": "profile"}))
