@@ -32,6 +32,7 @@ resumed at (``resumed_at``). Saving is off the training clock, as evaluations ar
 
 import argparse
 import contextlib
+import copy
 import functools
 import hashlib
 import json
@@ -127,7 +128,15 @@ class EvalEvery(Curve, BaseCallback):
         # Before the first model fit a planner has nothing to plan with: the policy acts.
         fitted = getattr(getattr(self.model, "dynamics", None), "fitted", True)
         kwargs = self.predict_kwargs if bool(fitted) else {}
+        # The planner's seconds and steps while it evaluates are not the run's (its record's timings).
+        accounts = {
+            name: copy.deepcopy(getattr(self.model, name))
+            for name in ("timings", "planner_steps")
+            if hasattr(self.model, name)
+        }
         self.evaluate(lambda obs: self.model.predict(obs, deterministic=True, **kwargs)[0], self.num_timesteps)
+        for name, value in accounts.items():
+            setattr(self.model, name, value)
 
 
 # What a saved run must be resumed with (its code version too): its result file records one of each.

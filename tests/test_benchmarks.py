@@ -492,6 +492,18 @@ def test_a_run_killed_while_it_saves_resumes_from_its_previous_save(tmp_path: Pa
     assert sorted(path.name for path in run_folder.glob("step_*")) == ["step_150"]
 
 
+def test_a_planner_evaluation_leaves_the_runs_planner_timings_alone(tiny_kwargs, tiny_inner_kwargs) -> None:
+    model = DCPU("MlpPolicy", "Pendulum-v1", inner_optimizer="mpc", inner_kwargs=tiny_inner_kwargs["mpc"], **tiny_kwargs)
+    model.learn(120)
+    before = (dict(model.timings), model.planner_steps)
+    assert before[1] > 0  # the planner acted in training
+    make = lambda: sample_efficiency.make_env("Pendulum-v1", 20)  # noqa: E731
+    evaluator = sample_efficiency.EvalEvery(make, 50, 1, {"use_planner": True})
+    evaluator.init_callback(model)
+    evaluator._evaluate()
+    assert evaluator.points and (model.timings, model.planner_steps) == before
+
+
 def test_the_training_clock_leaves_out_evaluations_and_saves(monkeypatch: pytest.MonkeyPatch) -> None:
     env = gym.make("Pendulum-v1")
     clock = iter([0.0, 10.0, 30.0, 32.0, 40.0, 40.0])  # start, an evaluation from 10 to 30 s, then read at 32 and 40 s
