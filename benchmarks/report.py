@@ -6,7 +6,8 @@ produced it. ``--readme README.md --headline <experiment>`` also rewrites the pa
 README between ``<!-- benchmarks:begin -->`` and ``<!-- benchmarks:end -->`` with that one
 experiment's table and figure; ``--headline`` with several experiments puts there instead
 their combined table, one column per task (``benchmarks/headline.py``), and its figure
-``results/headline.png``.
+``results/headline.png``. Where the README has a ``<!-- speed:begin -->`` ... ``<!-- speed:end -->``
+block, ``--readme`` fills it with the speed goals' table (``benchmarks/goals.py``).
 
 Sample-efficiency tables: per algorithm, the median over seeds (and the range) of the real
 env steps and training seconds until the first evaluation at or above the threshold, the
@@ -25,9 +26,11 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
+from benchmarks.goals import speed_goals_table
 from benchmarks.headline import headline_plot, headline_table
 
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
+SPEED_BEGIN, SPEED_END = "<!-- speed:begin -->", "<!-- speed:end -->"
 
 
 def first_reaching(points: list[dict[str, float]], threshold: float) -> dict[str, float] | None:
@@ -361,12 +364,12 @@ def _at_commit(invocation: dict[str, Any]) -> str:
     return f"(at commit {commit[:7]}{'+dirty' if commit.endswith('+dirty') else ''})" if commit else "(commit not recorded)"
 
 
-def replace_between_markers(text: str, body: str) -> str:
-    if BEGIN not in text or END not in text:
-        raise ValueError(f"The README has no {BEGIN} ... {END} block to fill: add the two markers where the tables go.")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{BEGIN}\n{body}\n{END}{tail}"
+def replace_between_markers(text: str, body: str, begin: str = BEGIN, end: str = END) -> str:
+    if begin not in text or end not in text:
+        raise ValueError(f"The README has no {begin} ... {end} block to fill: add the two markers where the tables go.")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{body}\n{end}{tail}"
 
 
 PAGE_HEAD = """# Benchmarks
@@ -446,7 +449,10 @@ def main(argv: list[str] | None = None) -> str:
             body = combined_headline(args.results, args.headline, results, args.budget, args.readme.parent)
         else:
             body = report(args.results, args.readme.parent, only=args.headline[0] if args.headline else None)
-        args.readme.write_text(replace_between_markers(args.readme.read_text(), body))
+        text = replace_between_markers(args.readme.read_text(), body)
+        if SPEED_BEGIN in text:  # the speed goals' table, where the README has its block
+            text = replace_between_markers(text, speed_goals_table(args.results), SPEED_BEGIN, SPEED_END)
+        args.readme.write_text(text)
     return page
 
 

@@ -21,6 +21,7 @@ from stable_baselines3.common.save_util import load_from_pkl
 from benchmarks import (
     common,
     fingerprint,
+    goals,
     iteration_profile,
     main_job,
     mbrl_mbpo,
@@ -268,6 +269,7 @@ def test_append_refuses_another_protocol_or_code_version(tmp_path: Path, monkeyp
         ("benchmarks/algos.py", False),
         ("sb3_dcpu/new_module.py", False),  # not yet committed, still code
         ("benchmarks/report.py", True),
+        ("benchmarks/goals.py", True),
         ("benchmarks/README.md", True),
         ("docs/index.md", True),
         ("sb3_dcpu/__pycache__/dcpu.pyc", True),  # ignored
@@ -417,6 +419,25 @@ def test_the_committed_readme_block_is_what_the_report_generates() -> None:
         f"README.md's benchmarks block is not what `python -m benchmarks.report --readme README.md --headline {headline}` "
         "writes: regenerate it."
     )
+
+
+def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: Path) -> None:
+    block = (ROOT / "README.md").read_text().split(report.SPEED_BEGIN, 1)[1].split(report.SPEED_END, 1)[0]
+    assert block == f"\n{goals.speed_goals_table(RESULTS)}\n", (
+        "regenerate it: python -m benchmarks.report --readme README.md ..."
+    )
+    # Each goal is judged from its figures: a main job with every seed at -200 and under a minute meets its goal.
+    for stem in goals.SOURCES.values():
+        (tmp_path / f"{stem}.json").write_text((RESULTS / f"{stem}.json").read_text())
+    job = json.loads((tmp_path / "main_job_Pendulum-v1.json").read_text())
+    for run in job["runs"]:
+        run["mean_return"], run["train_seconds"] = -150.0, 30.0
+    (tmp_path / "main_job_Pendulum-v1.json").write_text(json.dumps(job))
+    row = next(line for line in goals.speed_goals_table(tmp_path).splitlines() if line.startswith("| main job"))
+    assert row.endswith("| 30 [30–30]; 10 of 10 | < 60; every seed | yes |")
+    (tmp_path / "pusher.json").unlink()
+    with pytest.raises(ValueError, match="pusher.json, which is missing"):
+        goals.speed_goals_table(tmp_path)
 
 
 def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
