@@ -18,13 +18,14 @@ STEPS_PER_SECOND_GOAL = 30.0
 GROWTH_GOAL = 1.3
 SAC_RATIO_GOAL = 3.0
 MAIN_JOB_SECONDS_GOAL = 60.0
-# The return per env step the speed work must not lose: (env, steps, the run before it, the
-# run of the zoo entry's settings since, None where there is none), each as (result, label).
+# The return per env step the speed work must not lose: (env, steps, the run of the settings
+# before it, the run of the zoo entry's settings since, or None where there is none), each as
+# (result file, label); HalfCheetah's two are of one code version, side by side.
 RETURNS = (
     (
         "HalfCheetah-v5",
         10_000,
-        ("halfcheetah_short", "dcpu:steps=10000"),
+        ("speed_halfcheetah", "dcpu"),
         ("speed_halfcheetah", "dcpu:policy_kwargs={'net_arch':[128,128]},model_kwargs={'fit_steps':1000}"),
     ),
     ("Pusher-v5", 30_000, ("pusher", "dcpu:steps=30000"), None),
@@ -78,7 +79,7 @@ def speed_goals_table(results_dir: Path) -> str:
     """The table, one row per goal (measured, goal, met), and its footer naming the result files."""
     r = _load(results_dir)
     cost = r["step_cost"]
-    low, high = sorted({c["transitions"] for c in cost["cases"]})
+    low, high = min(c["transitions"] for c in cost["cases"]), max(c["transitions"] for c in cost["cases"])
     dcpu = {n: _cost(cost, "dcpu", n) for n in (low, high)}
     sac = {n: _cost(cost, "sac", n) for n in (low, high)}
     rate = {n: 1000.0 / dcpu[n] for n in (low, high)}
@@ -132,5 +133,9 @@ def speed_goals_table(results_dir: Path) -> str:
     lines = ["| goal | measured | target | met |", "| --- | --- | --- | --- |"]
     lines += [f"| {' | '.join(row)} |" for row in rows]
     files = ", ".join(f"`{stem}`" for stem in SOURCES.values())
-    lines += ["", f"<sub>Medians over seeds, from {files} ([benchmarks](benchmarks/README.md): commands, commits).</sub>"]
+    lines += [
+        "",
+        f"<sub>Step costs of seed {cost['seed']}, the rest medians over seeds, from {files} "
+        "([benchmarks](benchmarks/README.md): commands, commits).</sub>",
+    ]
     return "\n".join(lines)

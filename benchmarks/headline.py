@@ -28,7 +28,8 @@ def _system(run: dict[str, Any]) -> str:
     except ValueError:  # a runner of its own (mbrl-lib's MBPO) labels its runs by its own name
         return run["algo"]
     name = run["algo"] if spec.name in ("dcpu", *PEERS) else spec.name
-    settings = ", ".join(f"{key}={value!r}" for key, value in spec.overrides.items())
+    overrides = {**spec.overrides, **({"eval_planner": True} if spec.eval_planner else {})}
+    settings = ", ".join(f"{key}={value!r}" for key, value in overrides.items())
     return f"{name} ({settings})" if settings else name
 
 

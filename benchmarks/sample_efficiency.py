@@ -182,12 +182,25 @@ class Checkpoint:
         settings = {key: job[key] for key in RESUME_SETTINGS}
         return cls(Path(job["checkpoint_dir"]) / f"{digest}_seed{job['seed']}", job["checkpoint_freq"], settings)
 
+    def refuse_to_overwrite(self) -> None:
+        """Refuse to start afresh where a run is saved: its sittings would be lost, or later resumed as this run's."""
+        if (self.folder / "curve.json").exists():
+            raise ValueError(
+                f"{self.folder} holds a saved run: pass --resume to continue it, or delete the folder to start it afresh."
+            )
+
     def check(self) -> None:
         """Refuse a saved run of another code version (or of one not recorded), or of other settings."""
         path = self.folder / "curve.json"
         if not path.exists():
             return
-        saved = json.loads(path.read_text()).get("settings", {})
+        curve = json.loads(path.read_text())
+        if "settings" not in curve:
+            raise ValueError(
+                f"{self.folder} is a checkpoint of an earlier layout (code version {curve.get('code_version')}): "
+                "resume it from the checkout that started it, or delete the folder to start that run afresh."
+            )
+        saved = curve["settings"]
         version, saved_version = self.settings["code_version"], saved.get("code_version")
         if saved_version is None or saved_version != version:
             raise ValueError(
@@ -273,7 +286,9 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     remaining = budget - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=evaluator, reset_num_timesteps=False)
-    else:  # restored at its budget: the clock resumes at the saved seconds for a last point
+    else:  # restored at its budget: the callback is not SB3's here, and the clock resumes for a last point
+        evaluator.init_callback(model)
+        evaluator.num_timesteps = model.num_timesteps
         evaluator.start_clock()
     if evaluator.points[-1]["steps"] != model.num_timesteps:  # the last point at the end of the budget
         evaluator._evaluate()
@@ -296,16 +311,45 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
 
 @contextlib.contextmanager
 def one_core() -> Iterator[None]:
-    """This process on the lowest core it may use, as a worker is on its own: no second core for a background fit."""
+    """
+    This process on one core, as a worker is on its own (no second core for a background fit):
+    the idlest of the cores it may use, so that two invocations started side by side do not
+    share one.
+    """
     if not hasattr(os, "sched_setaffinity"):
         yield
         return
     allowed = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {min(allowed)})
+    os.sched_setaffinity(0, {idlest_core(allowed)})
     try:
         yield
     finally:
         os.sched_setaffinity(0, allowed)
+
+
+def idlest_core(cores: set[int], seconds: float = 0.5) -> int:
+    """The core of ``cores`` that was busy least over ``seconds`` (Linux's ``/proc/stat``; else the lowest)."""
+
+    def busy_and_total() -> dict[int, tuple[int, int]]:
+        counters = {}
+        for line in Path("/proc/stat").read_text().splitlines():
+            name, *fields = line.split()
+            if name.startswith("cpu") and name[3:].isdigit() and int(name[3:]) in cores:
+                ticks = [int(value) for value in fields]
+                idle = ticks[3] + (ticks[4] if len(ticks) > 4 else 0)  # idle and iowait
+                counters[int(name[3:])] = (sum(ticks) - idle, sum(ticks))
+        return counters
+
+    try:
+        before = busy_and_total()
+        time.sleep(seconds)
+        after = busy_and_total()
+    except (OSError, ValueError, IndexError):
+        return min(cores)
+    load = {
+        core: (after[core][0] - before[core][0]) / max(after[core][1] - before[core][1], 1) for core in after if core in before
+    }
+    return min(sorted(load), key=load.__getitem__) if load else min(cores)
 
 
 def _pin_to_core(cores: Any) -> None:
@@ -454,13 +498,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for seed in args.seeds
         for spec in args.algos
     ]
-    if args.resume:  # refused here, not after hours of other runs
-        for job in jobs:
-            Checkpoint.for_job(job).check()
+    for job in jobs:  # refused here, not after hours of other runs
+        checkpoint = Checkpoint.for_job(job)
+        if checkpoint is not None and args.resume:
+            checkpoint.check()
+        elif checkpoint is not None:
+            checkpoint.refuse_to_overwrite()
     if args.workers > 1:
         context = multiprocessing.get_context("spawn")
         cores = context.Manager().Queue()
-        available = sorted(os.sched_getaffinity(0))
+        available = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(args.workers))
         for worker in range(args.workers):  # more workers than cores share them round-robin
             cores.put(available[worker % len(available)])
         with ProcessPoolExecutor(args.workers, context, initializer=_pin_to_core, initargs=(cores,)) as pool:

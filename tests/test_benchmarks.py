@@ -511,6 +511,20 @@ def test_a_run_killed_while_it_saves_resumes_from_its_previous_save(tmp_path: Pa
     assert run["resumed_at"] == [50] and [p["steps"] for p in run["points"]] == [0, 50, 100, 150]
     # The half-written save is gone with the older ones once the run saves whole again (at its end).
     assert sorted(path.name for path in run_folder.glob("step_*")) == ["step_150"]
+    # Starting afresh over a saved run would lose it: refused before any run, --resume named.
+    with pytest.raises(ValueError, match="holds a saved run: pass --resume"):
+        sample_efficiency.main(argv)
+
+
+def test_a_run_that_ended_past_its_budget_resumes_without_training(tmp_path: Path) -> None:
+    # Iterations of 40 steps end the 150-step budget at 160: saved there, then given its last point.
+    argv = ["--env", "Pendulum-v1", "--algos", f"dcpu:{TINY_DCPU},train_freq=40", "--seeds", "0", "--steps", "150"]
+    argv += ["--eval-freq", "50", "--eval-episodes", "1", "--out-dir", str(tmp_path), "--experiment", "past"]
+    argv += ["--checkpoint-dir", str(tmp_path / "ckpt"), "--checkpoint-freq", "50"]
+    (first,) = sample_efficiency.main(argv)["runs"]
+    (again,) = sample_efficiency.main([*argv, "--resume"])["runs"]
+    assert [p["steps"] for p in first["points"]] == [p["steps"] for p in again["points"]] == [0, 50, 100, 150, 160]
+    assert again["resumed_at"] == [160] and again["points"][:-1] == first["points"][:-1]
 
 
 def test_a_planner_evaluation_leaves_the_runs_planner_timings_alone(tiny_kwargs, tiny_inner_kwargs) -> None:
@@ -536,6 +550,44 @@ def test_the_training_clock_leaves_out_evaluations_and_saves(monkeypatch: pytest
     assert curve.train_seconds() == 12.0  # 32 s less the 20 s evaluation
     curve.exclude(3.0)  # a save of 3 s
     assert curve.train_seconds() == 17.0 and curve.curve_state()["untimed_seconds"] == 23.0
+
+
+def test_one_worker_takes_the_idlest_core(monkeypatch: pytest.MonkeyPatch) -> None:
+    # /proc/stat's user, nice, system, idle and iowait ticks, read twice: core 0 busy in between, core 1 idle.
+    snapshots = iter(
+        [
+            "cpu 0 0 0 0 0\ncpu0 100 0 0 100 0\ncpu1 100 0 0 100 0\ncpu2 0 0 0 0 0\n",
+            "cpu 0 0 0 0 0\ncpu0 190 0 0 110 0\ncpu1 105 0 0 195 0\ncpu2 0 0 0 900 0\n",
+        ]
+    )
+    monkeypatch.setattr(sample_efficiency, "Path", lambda path: types.SimpleNamespace(read_text=lambda: next(snapshots)))
+    monkeypatch.setattr(sample_efficiency.time, "sleep", lambda seconds: None)
+    assert sample_efficiency.idlest_core({0, 1}, seconds=0.0) == 1  # core 2 is idlest, but not this process's
+
+
+def test_a_checkpoint_save_is_off_the_training_clock(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    now = [0.0]
+    clock = types.SimpleNamespace(perf_counter=lambda: now[0], sleep=lambda seconds: None)
+    evaluator = sample_efficiency.EvalEvery(lambda: gym.make("Pendulum-v1"), 50, 1)
+    monkeypatch.setattr(protocol, "time", clock)
+    monkeypatch.setattr(sample_efficiency, "time", clock)
+    evaluator.start_clock()
+    now[0] = 10.0  # ten seconds of training, then a save of five
+
+    class Model:
+        num_timesteps = 50
+
+        def save(self, path: Path) -> None:
+            now[0] += 5.0
+            Path(path).write_text("model")
+
+        def save_replay_buffer(self, path: Path) -> None:
+            Path(path).write_text("buffer")
+
+    settings = dict.fromkeys(sample_efficiency.RESUME_SETTINGS)
+    sample_efficiency.Checkpoint(tmp_path / "run", 50, settings).save(Model(), evaluator)
+    assert json.loads((tmp_path / "run" / "curve.json").read_text())["train_seconds"] == 10.0
+    assert evaluator.train_seconds() == 10.0
 
 
 def test_resume_drift_compares_a_resumed_run_with_the_same_seed_left_alone(tmp_path: Path) -> None:
