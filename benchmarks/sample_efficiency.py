@@ -13,7 +13,7 @@ summarizes its trust regions (:func:`benchmarks.trust_region.summarize`, per pro
 often the policy handed on went past eta, and how often an active trust region ended in band.
 
 Every run is pinned to one core (``--workers 2`` runs two at a time, each on its own core; one
-worker pins itself to the lowest core it may use) with ``--threads`` torch threads; the JSON
+worker pins itself to the idlest core it may use) with ``--threads`` torch threads; the JSON
 records which. ``--append`` adds runs to an existing experiment
 file (a run with the same label and seed is replaced), so that an experiment can be grown;
 it refuses a file whose runs are of another code version
