@@ -22,12 +22,12 @@ RESULTS = Path(__file__).parent / "results"
 EXPERIMENTS = Path(__file__).parent / "experiments"
 ROOT = Path(__file__).resolve().parent.parent
 # The code that determines the figures (git pathspecs): the report only reads them.
-# The report and the tables it builds from result files change no figure.
+# The report and the tables and curve readings it builds from result files change no figure.
 CODE = (
     "sb3_dcpu",
     "zoo_hyperparams",
     "benchmarks/*.py",
-    *(f":(exclude)benchmarks/{name}.py" for name in ("report", "headline", "goals")),
+    *(f":(exclude)benchmarks/{name}.py" for name in ("report", "headline", "goals", "curves")),
 )
 _PACKAGES = ("sb3-dcpu", "stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", "numpy")
 

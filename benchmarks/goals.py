@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.curves import first_reaching
+
 STEPS_PER_SECOND_GOAL = 30.0
 GROWTH_GOAL = 1.3
 SAC_RATIO_GOAL = 3.0
@@ -62,7 +64,7 @@ def _seconds_to(result: dict[str, Any], label: str) -> float:
     seconds = []
     for run in result["runs"]:
         if run["label"].split(":")[0] == label:
-            first = next((p for p in run["points"] if p["return"] >= result["threshold"]), None)
+            first = first_reaching(run["points"], result["threshold"])
             seconds.append(np.inf if first is None else first["train_seconds"])
     return float(np.median(seconds))
 

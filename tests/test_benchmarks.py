@@ -270,6 +270,7 @@ def test_append_refuses_another_protocol_or_code_version(tmp_path: Path, monkeyp
         ("sb3_dcpu/new_module.py", False),  # not yet committed, still code
         ("benchmarks/report.py", True),
         ("benchmarks/goals.py", True),
+        ("benchmarks/curves.py", True),
         ("benchmarks/README.md", True),
         ("docs/index.md", True),
         ("sb3_dcpu/__pycache__/dcpu.pyc", True),  # ignored
