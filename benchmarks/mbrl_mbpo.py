@@ -57,7 +57,8 @@ each seed's run in ``DIR/<experiment>/mbpo-mbrl-lib_seed<seed>/`` where an MBPO 
 (every ``overrides.epoch_length`` steps of the loop that follows the initial exploration; with
 ``--checkpoint-freq``, a multiple of it, every that many), and ``--resume`` continues each
 seed from there: a run longer than a sitting is stopped (or killed) and continued later,
-losing at most one checkpoint interval.
+losing at most one checkpoint interval. Without ``--resume``, a seed whose folder holds a
+saved run is refused, before any run.
 ``state.pt`` (one ``torch.save``, written atomically) holds everything the rest of the run
 depends on: the SAC agent (actor, critics, target critics, alpha and their optimizers), the
 dynamics model (its normalizer and elites) and its trainer's optimizer, the replay buffer,
@@ -233,15 +234,25 @@ class Checkpoint:
     @classmethod
     def for_seed(cls, checkpoint_dir: Path, experiment: str, seed: int, every: int, settings: dict[str, Any]) -> "Checkpoint":
         """The checkpoint of ``seed``'s run in ``experiment``, under ``checkpoint_dir``."""
-        return cls(checkpoint_dir / experiment / f"{LABEL}_seed{seed}", every, settings)
+        return cls(cls.folder_for(checkpoint_dir, experiment, seed), every, settings)
 
-    def restart(self) -> None:
+    @staticmethod
+    def folder_for(checkpoint_dir: Path, experiment: str, seed: int) -> Path:
+        """The folder of ``seed``'s run in ``experiment``, under ``checkpoint_dir``."""
+        return checkpoint_dir / experiment / f"{LABEL}_seed{seed}"
+
+    @staticmethod
+    def refuse_to_overwrite(checkpoint_dir: Path, experiment: str, seeds: list[int]) -> None:
         """
-        The run starts afresh: what the folder holds goes, so that a later ``--resume``
-        continues this run rather than an earlier one or returns an earlier one's record.
+        Refuse to start afresh where one of ``seeds`` has a saved run: its sittings would be
+        lost, or a later ``--resume`` would return the old run's record as this one's.
         """
-        for name in ("state.pt", "run.json"):
-            (self.folder / name).unlink(missing_ok=True)
+        for seed in seeds:
+            folder = Checkpoint.folder_for(checkpoint_dir, experiment, seed)
+            if any((folder / name).exists() for name in ("state.pt", "run.json")):
+                raise ValueError(
+                    f"{folder} holds a saved run: pass --resume to continue it, or delete the folder to start it afresh."
+                )
 
     def save(self, state: dict[str, Any]) -> None:
         """Write ``state`` in one pickle, so that the objects that share one (the replay buffer's rng) still do."""
@@ -581,8 +592,6 @@ def run_one(args: argparse.Namespace, seed: int, experiment: str) -> dict[str, A
         if record is not None:
             print(f"{LABEL} seed {seed}: finished in an earlier sitting ({checkpoint.folder / 'run.json'})", flush=True)
             return record
-        if not args.resume:
-            checkpoint.restart()
     # As mbrl-lib's examples/main.py and EnvHandler.make_env seed a run.
     np.random.seed(seed)
     torch.manual_seed(seed)
@@ -651,6 +660,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         torch.set_num_threads(args.threads)
     invocation = {**run_info("benchmarks.mbrl_mbpo", arguments, PACKAGES), "threads": args.threads}
     experiment = args.experiment or f"{args.env}-{LABEL}"
+    if args.checkpoint_dir is not None and not args.resume:
+        Checkpoint.refuse_to_overwrite(args.checkpoint_dir, experiment, args.seeds)
     runs = [run_one(args, seed, experiment) for seed in args.seeds]
     protocol = eval_protocol(args.eval_freq, args.eval_episodes)
     result = result_file(

@@ -681,8 +681,22 @@ def test_mbrl_mbpo_keeps_a_finished_run_for_its_own_settings_only(tmp_path: Path
     other = mbrl_mbpo.Checkpoint.for_seed(tmp_path, "exp", 3, 1, {**settings, "eval_freq": 500})
     with pytest.raises(ValueError, match=r"\(eval_freq differ\)"):
         other.finished()
-    checkpoint.restart()  # a run started afresh: the earlier record is not returned for it
-    assert checkpoint.finished() is None
+
+
+@pytest.mark.parametrize("saved", ["state.pt", "run.json"])
+def test_mbrl_mbpo_refuses_a_fresh_start_over_a_saved_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, saved: str) -> None:
+    folder = mbrl_mbpo.Checkpoint.folder_for(tmp_path, "exp", 3)
+    folder.mkdir(parents=True)
+    (folder / saved).write_text("a sitting's save")
+
+    def run_one(*args: object) -> dict:
+        raise AssertionError("the refusal comes before any run")
+
+    monkeypatch.setattr(mbrl_mbpo, "run_one", run_one)
+    argv = ["--seeds", "2", "3", "--experiment", "exp", "--checkpoint-dir", str(tmp_path), "--out-dir", str(tmp_path)]
+    with pytest.raises(ValueError, match=r"mbpo-mbrl-lib_seed3 holds a saved run: pass --resume"):
+        mbrl_mbpo.main(argv)
+    assert (folder / saved).read_text() == "a sitting's save"
 
 
 def test_mbrl_mbpo_curve_continues_from_a_checkpoint(tmp_path: Path) -> None:
