@@ -90,7 +90,7 @@ def speed_goals_table(results_dir: Path) -> str:
     wall = r["wallclock"]
     dcpu_s, sac_s = _seconds_to(wall, "dcpu"), _seconds_to(wall, "sac")
     job = r["main_job"]
-    job_s = [run["train_seconds"] for run in job["runs"]]
+    job_s = [run["job_seconds"] for run in job["runs"]]  # the whole job: "finishes in under a minute"
     reached = sum(run["mean_return"] >= job["threshold"] for run in job["runs"])
     rows = [
         (
@@ -118,7 +118,8 @@ def speed_goals_table(results_dir: Path) -> str:
             _yes(dcpu_s < sac_s),
         ),
         (
-            f"main job, seeds {job['seeds'][0]}-{job['seeds'][-1]}: seconds; seeds ≥ {job['threshold']:g}",
+            f"main job ({job['cores']} core{'s' * (job['cores'] != 1)}), seeds {job['seeds'][0]}-{job['seeds'][-1]}: "
+            f"seconds; seeds ≥ {job['threshold']:g}",
             f"{np.median(job_s):.0f} [{min(job_s):.0f}–{max(job_s):.0f}]; {reached} of {len(job_s)}",
             f"< {MAIN_JOB_SECONDS_GOAL:g}; every seed",
             _yes(max(job_s) < MAIN_JOB_SECONDS_GOAL and reached == len(job_s)),
