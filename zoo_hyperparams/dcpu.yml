@@ -30,6 +30,9 @@ Pendulum-v1:
 # for the rest. InvertedPendulum is tuned by benchmark runs of ours; the others take
 # 128-unit actors and critics and at most 1,000 minibatch steps per model fit, measured on
 # HalfCheetah only (`speed_halfcheetah`: a higher return at 10,000 steps in 0.6x the time).
+# 8 policy updates per env step (100 per procedure every 25 steps): a quarter of them lose the
+# return at 10,000 steps on HalfCheetah (`utd_halfcheetah`: 39 against 2,346); on Hopper they give
+# 322 against 363 in 0.6x the time (`utd_hopper`), ranges overlapping, neither ahead at equal seconds.
 
 # InvertedPendulum-v5: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `inverted_pendulum_wallclock`).
 # 1-step model rollouts: 3, 5 and 10 steps reach 1,000 as soon, in more time per step (`rollouts_inverted_pendulum`).
