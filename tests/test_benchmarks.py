@@ -5,6 +5,7 @@ import hashlib
 import importlib
 import itertools
 import json
+import math
 import re
 import subprocess
 import sys
@@ -20,6 +21,7 @@ from stable_baselines3.common.save_util import load_from_pkl
 
 from benchmarks import (
     common,
+    curves,
     fingerprint,
     goals,
     iteration_profile,
@@ -259,6 +261,25 @@ def test_append_refuses_another_protocol_or_code_version(tmp_path: Path, monkeyp
     monkeypatch.setattr(sample_efficiency, "run_one", run_one)
     with pytest.raises(ValueError, match=match):
         sample_efficiency.main([*argv, "--append"])
+
+
+@pytest.mark.parametrize(
+    "returns, largest, fraction",
+    [
+        ([-900, -300, -150, -400, -120, -130], 250, 0.4),  # drops after -150 (the first >= -200): 250 and 10
+        ([-900, -950, -150, -100], 0, 1 / 3),  # the drop before the threshold counts in the fraction only
+        ([-900, -950, -800], math.nan, 0.5),  # never reached
+    ],
+)
+def test_monotonicity_is_the_largest_drop_after_the_threshold_and_the_fraction_that_drop(
+    returns: list[float], largest: float, fraction: float
+) -> None:
+    points = [{"steps": 250 * i, "return": float(value)} for i, value in enumerate(returns)]
+    got_largest, got_fraction = curves.monotonicity(points, -200)
+    assert (math.isnan(got_largest) and math.isnan(largest)) or got_largest == largest
+    assert got_fraction == pytest.approx(fraction)
+    first = curves.first_reaching(points, -200)
+    assert first is None if math.isnan(largest) else (first["steps"], first["return"]) == (500, -150.0)
 
 
 @pytest.mark.parametrize(
