@@ -190,6 +190,19 @@ def replace_atomically(path: Path, write: Callable[[Path], Any]) -> Path:
     return path
 
 
+def refuse_fresh_start(folder: Path, saved: tuple[str, ...]) -> None:
+    """
+    Refuse to start a run afresh in ``folder`` where it holds one of the files ``saved`` of an
+    earlier run: its sittings would be lost, or a later ``--resume`` would return the old run's
+    record as this one's.
+
+    :param folder: The run's checkpoint folder.
+    :param saved: The names of the files a saved run leaves there.
+    """
+    if any((folder / name).exists() for name in saved):
+        raise ValueError(f"{folder} holds a saved run: pass --resume to continue it, or delete the folder to start it afresh.")
+
+
 def write_json(path: Path, data: dict[str, Any]) -> Path:
     return replace_atomically(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2)))
 

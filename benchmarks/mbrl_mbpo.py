@@ -91,7 +91,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from benchmarks.common import RESULTS, code_version, replace_atomically, run_info, write_json
+from benchmarks.common import RESULTS, code_version, refuse_fresh_start, replace_atomically, run_info, write_json
 from benchmarks.protocol import Curve, eval_protocol, random_return, run_record
 
 LABEL = "mbpo-mbrl-lib"
@@ -243,16 +243,9 @@ class Checkpoint:
 
     @staticmethod
     def refuse_to_overwrite(checkpoint_dir: Path, experiment: str, seeds: list[int]) -> None:
-        """
-        Refuse to start afresh where one of ``seeds`` has a saved run: its sittings would be
-        lost, or a later ``--resume`` would return the old run's record as this one's.
-        """
+        """Refuse to start afresh where one of ``seeds`` has a saved run (:func:`benchmarks.common.refuse_fresh_start`)."""
         for seed in seeds:
-            folder = Checkpoint.folder_for(checkpoint_dir, experiment, seed)
-            if any((folder / name).exists() for name in ("state.pt", "run.json")):
-                raise ValueError(
-                    f"{folder} holds a saved run: pass --resume to continue it, or delete the folder to start it afresh."
-                )
+            refuse_fresh_start(Checkpoint.folder_for(checkpoint_dir, experiment, seed), ("state.pt", "run.json"))
 
     def save(self, state: dict[str, Any]) -> None:
         """Write ``state`` in one pickle, so that the objects that share one (the replay buffer's rng) still do."""

@@ -59,6 +59,7 @@ from benchmarks.common import (
     add_threads_argument,
     parse_with_config,
     pyplot,
+    refuse_fresh_start,
     replace_atomically,
     run_info,
     set_threads,
@@ -183,11 +184,8 @@ class Checkpoint:
         return cls(Path(job["checkpoint_dir"]) / f"{digest}_seed{job['seed']}", job["checkpoint_freq"], settings)
 
     def refuse_to_overwrite(self) -> None:
-        """Refuse to start afresh where a run is saved: its sittings would be lost, or later resumed as this run's."""
-        if (self.folder / "curve.json").exists():
-            raise ValueError(
-                f"{self.folder} holds a saved run: pass --resume to continue it, or delete the folder to start it afresh."
-            )
+        """Refuse to start afresh where a run is saved (:func:`benchmarks.common.refuse_fresh_start`)."""
+        refuse_fresh_start(self.folder, ("curve.json",))
 
     def check(self) -> None:
         """Refuse a saved run of another code version (or of one not recorded), or of other settings."""
