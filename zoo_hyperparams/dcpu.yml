@@ -17,6 +17,7 @@ Pendulum-v1:
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[64, 64])"
   gradient_steps: 50
+  model_train_freq: 100
   model_kwargs:
     hidden_sizes: [128, 128, 128]
     ensemble_size: 5
