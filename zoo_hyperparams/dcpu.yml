@@ -11,7 +11,7 @@
 
 # Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `backends_pendulum`, `pendulum_wallclock_xeon`),
 # 10-step model rollouts, one elite member each (`rollouts_pendulum`: the fewest failed seeds and drops of 1, 3, 5 and 10),
-# 50 updates per procedure and iteration, half the default: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1`).
+# 50 updates per procedure and iteration, half the default: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1` at 3ac31ba).
 # A model fit every 100 steps, not 250: 9 of 10 main-job seeds at -200 against 7, in 1.16x the seconds side by side
 # (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_Pendulum-v1`, `main_job_fit_every_250`).
 Pendulum-v1:
