@@ -3,10 +3,11 @@
 ``python -m benchmarks.main_job --seeds 0 1 2 3 4`` (``--env``, ``--timesteps``: as the job's)
 runs the job once per seed in this process, exactly as a user's command does (its zoo entry,
 its one torch thread, its evaluation), and writes ``benchmarks/results/main_job_<env>.json``
-with each seed's training seconds, evaluation and wall-clock seconds of the whole job; the
-report gives the medians and ranges, and how many seeds reach ``--threshold``. Whether the
-model fits in a background thread depends on the cores the process may use, so the result
-records them.
+with the hyperparameters the job ran with and each seed's training seconds, evaluation and
+wall-clock seconds of the whole job; the report gives the medians and ranges, and how many
+seeds reach ``--threshold``. Whether the model fits in a background thread depends on the
+cores the process may use, and its seconds on what else the machine is running, so the result
+records both: the cores, and the load average when each seed starts.
 """
 
 import argparse
@@ -42,9 +43,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     options = [*(["--env", args.env] if args.env else []), *(["--timesteps", str(args.timesteps)] if args.timesteps else [])]
     runs = []
     for seed in args.seeds:
+        load = os.getloadavg()[0]  # the processes beside this one, which share its cores
         start = time.perf_counter()
         run = main_job([*options, "--seed", str(seed)])
-        runs.append({**run, "job_seconds": time.perf_counter() - start})
+        runs.append({**run, "job_seconds": time.perf_counter() - start, "load_average": load})
     env = runs[0]["env"]
     result = {
         "kind": "main_job",

@@ -260,15 +260,28 @@ def resume_drift_table(result: dict[str, Any]) -> str:
 def main_job_table(result: dict[str, Any]) -> str:
     runs = result["runs"]
     seconds = _median_range([run["train_seconds"] for run in runs], "{:,.0f}")
+    job_seconds = _median_range([run["job_seconds"] for run in runs], "{:,.0f}")
     returns = _median_range([run["mean_return"] for run in runs], "{:,.0f}")
+    # Older results did not record the load or the hyperparameters: their cells say so.
+    loads = [run["load_average"] for run in runs if "load_average" in run]
+    load = _median_range(loads, "{:.1f}") if len(loads) == len(runs) else "not recorded"
+    kwargs = runs[0].get("hyperparameters")
+    if kwargs is None:
+        ran_with = "Hyperparameters: not recorded in this result (the zoo entry at its commit)."
+    else:
+        settings = ", ".join(f"`{key}={value!r}`" for key, value in kwargs.items()) or "none"
+        ran_with = f"Hyperparameters ({runs[0]['hyperparameters_from']}): {settings}."
     lines = [
         f"**The main job** (`python -m sb3_dcpu`, {result['env']}, {result['timesteps']} env steps, its zoo entry and "
         f"one torch thread, on {result['cores']} core(s); deterministic evaluation over 10 episodes):",
         "",
-        f"| seeds | training seconds | final return | seeds ≥ {result['threshold']:g} |",
-        "| --- | --- | --- | --- |",
-        f"| {' '.join(str(run['seed']) for run in runs)} | {seconds} | {returns} | "
+        f"| seeds | training seconds | whole job's seconds | load average at each start | final return | "
+        f"seeds ≥ {result['threshold']:g} |",
+        "| --- | --- | --- | --- | --- | --- |",
+        f"| {' '.join(str(run['seed']) for run in runs)} | {seconds} | {job_seconds} | {load} | {returns} | "
         f"{sum(run['mean_return'] >= result['threshold'] for run in runs)} of {len(runs)} |",
+        "",
+        ran_with,
     ]
     return "\n".join(lines)
 

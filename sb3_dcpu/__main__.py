@@ -76,7 +76,8 @@ def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | N
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """
-    Run the job and return its figures: ``env``, ``timesteps``, ``seed``, ``train_seconds``,
+    Run the job and return its figures: ``env``, ``timesteps``, ``seed``, ``hyperparameters``
+    (the keyword arguments DCPU ran with) and where they came from, ``train_seconds``,
     ``mean_return`` and ``std_return``.
 
     :param argv: The command line (default: this process's arguments).
@@ -106,6 +107,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "env": args.env,
         "timesteps": args.timesteps,
         "seed": args.seed,
+        "hyperparameters": kwargs,
+        "hyperparameters_from": source,
         "train_seconds": seconds,
         "mean_return": float(mean_return),
         "std_return": float(std_return),

@@ -40,6 +40,7 @@ from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
 from benchmarks.headline import headline_plot, headline_table
 from sb3_dcpu import DCPU
+from sb3_dcpu.__main__ import hyperparameters as job_hyperparameters
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 TINY_DCPU = (
@@ -355,8 +356,17 @@ def test_main_job_benchmark_runs_the_job_per_seed_and_counts_the_seeds_at_the_th
     assert [run["seed"] for run in result["runs"]] == [0, 1] and result["timesteps"] == 60
     assert all(run["job_seconds"] >= run["train_seconds"] > 0 for run in result["runs"])
     assert result["runs"][0]["mean_return"] != result["runs"][1]["mean_return"]  # each seed its own run
+    assert all(run["load_average"] >= 0 for run in result["runs"])
+    entry = job_hyperparameters("Pendulum-v1")[0]
+    assert all(run["hyperparameters"] == entry for run in result["runs"]) and entry["model_train_freq"] > 0
     table = report.report(tmp_path)
     assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, 60 env steps" in table and "| 2 of 2 |" in table
+    assert f"Hyperparameters (its zoo entry): `policy_kwargs={entry['policy_kwargs']!r}`" in table
+    # A result written before the job recorded them says so rather than guessing.
+    for run in result["runs"]:
+        del run["hyperparameters"], run["load_average"]
+    table = report.main_job_table(result)
+    assert "| not recorded |" in table and "Hyperparameters: not recorded in this result" in table
 
 
 def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
