@@ -14,7 +14,6 @@
 # 50 updates per procedure and iteration, half the default: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1` at 3ac31ba).
 # A model fit every 100 steps, not 250: 9 of 10 main-job seeds at -200 against 7, in 1.16x the seconds side by side
 # (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_Pendulum-v1`, `main_job_fit_every_250`).
-# At most 200 minibatch steps per fit (early stopping alone ran the first fit 797 steps, later ones 36-579).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
@@ -24,7 +23,6 @@ Pendulum-v1:
   model_kwargs:
     hidden_sizes: [128, 128, 128]
     ensemble_size: 5
-    fit_steps: 200
   learning_rate: 1.0e-3
   eta1: 0.1
   eta2: 0.1
