@@ -349,19 +349,24 @@ def test_step_cost_times_each_spec_at_each_amount_of_data(tmp_path: Path) -> Non
         step_cost.main(["--steps", "0", "--out", str(out)])
 
 
-def test_main_job_benchmark_runs_the_job_per_seed_and_counts_the_seeds_at_the_threshold(tmp_path: Path) -> None:
+def test_main_job_benchmark_runs_the_job_per_seed_and_counts_the_seeds_at_the_threshold(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    loads = iter([(1.5, 1.0, 1.0), (0.25, 1.0, 1.0)])
+    monkeypatch.setattr(main_job.os, "getloadavg", lambda: next(loads))
     out = tmp_path / "main_job_Pendulum-v1.json"
     result = main_job.main(["--timesteps", "60", "--seeds", "0", "1", "--threshold=-1e9", "--out", str(out)])
     assert json.loads(out.read_text()) == json.loads(json.dumps(result))
     assert [run["seed"] for run in result["runs"]] == [0, 1] and result["timesteps"] == 60
     assert all(run["job_seconds"] >= run["train_seconds"] > 0 for run in result["runs"])
     assert result["runs"][0]["mean_return"] != result["runs"][1]["mean_return"]  # each seed its own run
-    assert all(run["load_average"] >= 0 for run in result["runs"])
+    assert [run["load_average"] for run in result["runs"]] == [1.5, 0.25]  # the 1-minute load as each seed starts
     entry = job_hyperparameters("Pendulum-v1")[0]
     assert all(run["hyperparameters"] == entry for run in result["runs"]) and entry["model_train_freq"] > 0
     table = report.report(tmp_path)
     assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, 60 env steps" in table and "| 2 of 2 |" in table
     assert f"Hyperparameters (its zoo entry): `policy_kwargs={entry['policy_kwargs']!r}`" in table
+    assert "| 0.9 [0.2–1.5] |" in table  # the load averages' median and range
     # A result written before the job recorded them says so rather than guessing.
     for run in result["runs"]:
         del run["hyperparameters"], run["load_average"]
