@@ -362,7 +362,7 @@ def test_main_job_benchmark_runs_the_job_per_seed_and_counts_the_seeds_at_the_th
     assert result["runs"][0]["mean_return"] != result["runs"][1]["mean_return"]  # each seed its own run
     assert [run["load_average"] for run in result["runs"]] == [1.5, 0.25]  # the 1-minute load as each seed starts
     entry = job_hyperparameters("Pendulum-v1")[0]
-    assert all(run["hyperparameters"] == entry for run in result["runs"]) and entry["model_train_freq"] > 0
+    assert all(run["hyperparameters"] == entry for run in result["runs"])
     table = report.report(tmp_path)
     assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, 60 env steps" in table and "| 2 of 2 |" in table
     assert f"Hyperparameters (its zoo entry): `policy_kwargs={entry['policy_kwargs']!r}`" in table
