@@ -17,6 +17,12 @@ ENV_IDS = {
     "Reacher": "Reacher-v5",
     "MountainCarContinuous": "MountainCarContinuous-v0",
 }
+# Rewards with a branch that the transitions must take for the comparison to cover it.
+BRANCH_TAKEN = {
+    "InvertedPendulum": lambda rewards: bool((rewards == 0).any()),  # a step that ends the episode
+    "InvertedPendulumBalance": lambda rewards: bool((rewards < 0.5).any()),
+    "MountainCarContinuous": lambda rewards: bool((rewards > 50).any()),  # the goal bonus
+}
 
 
 def test_every_known_reward_is_tested():
@@ -32,8 +38,10 @@ def test_known_reward_matches_the_env(name):
     env.action_space.seed(0)
     rows = []
     for step in range(300):
-        # Random actions, with a stretch of full force so that termination and the goal bonus occur.
-        action = env.action_space.sample() if step % 50 < 40 else env.action_space.high * np.sign(rng.normal())
+        if name == "MountainCarContinuous":  # full force along the velocity pumps the car up to the goal
+            action = np.where(obs[1:2] >= 0, env.action_space.high, env.action_space.low)
+        else:  # random actions, with stretches of full force so that the pendulums fall
+            action = env.action_space.sample() if step % 50 < 40 else env.action_space.high * np.sign(rng.normal())
         next_obs, reward, terminated, truncated, _ = env.step(action)
         rows.append((obs, action, next_obs, reward))
         obs = next_obs
@@ -45,6 +53,7 @@ def test_known_reward_matches_the_env(name):
     predicted = REWARD_FNS[name](obs_t, actions, next_obs_t)
     assert predicted.shape == rewards.shape
     assert float((predicted - rewards).abs().max()) <= 1e-5
+    assert BRANCH_TAKEN.get(name, lambda _: True)(rewards)
 
 
 @pytest.mark.parametrize("name", ["HalfCheetah", "Hopper", "Walker2d", "Ant", "InvertedDoublePendulum"])

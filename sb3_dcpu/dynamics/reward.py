@@ -4,7 +4,8 @@ Each function takes batched tensors (env-scale actions) and returns the reward `
 exactly as the environment computes it with its default weights. Tasks whose reward needs
 what the observation leaves out are not here and keep the learned reward: HalfCheetah,
 Hopper, Walker2d, Ant and Humanoid reward the x-velocity of a finite difference of the
-excluded x position (not the observed ``qvel``), InvertedDoublePendulum the tip's position.
+excluded x position (not the observed ``qvel``). InvertedDoublePendulum's (the tip's position
+through the poles' geometry, velocities the observation clips) is not implemented.
 """
 
 from collections.abc import Callable
