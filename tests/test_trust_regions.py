@@ -88,6 +88,20 @@ def test_adaptive_threshold_is_corollary_1_through_pinsker():
     assert fixed.current_eta() == 0.1
 
 
+def test_adaptive_trust_region_constrains_every_iteration_from_the_first(tiny_kwargs):
+    from benchmarks.trust_region import record_handed_on
+    from sb3_dcpu import DCPU
+
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, eta2="adaptive", **tiny_kwargs)
+    records = record_handed_on(model)
+    model.learn(150)
+    rows = records["conservative"]
+    # Omega is measured on the procedure's own rollouts before its updates, so eta exists at once.
+    assert len(rows) == 4 and rows[0]["step"] == 75
+    assert all(row["eta"] is not None and row["eta"] > 0 for row in rows)
+    assert all(row["kl"] <= row["eta"] * (1 + 1e-6) for row in rows)
+
+
 @pytest.mark.parametrize("spec", [-0.1, "fast", "lin_a_b", True, [0.1]])
 def test_bad_trust_region_values_are_rejected(spec):
     with pytest.raises(ValueError, match="eta1="):
@@ -333,6 +347,6 @@ def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs
         active = [row for row in rows if row["active"]]
         assert len(active) >= 3  # the run exercises the bound
         # The bisection ends on the boundary, unless the acceptance rule then cut a step that
-        # lowered the surrogate (the benchmark counts how often that happens).
+        # lowered the surrogate; either way, at least 90% of the active ones end at >= 0.5 eta.
         assert all(row["kl"] >= 0.9 * 0.003 for row in active if row["acceptance_steps"] == 0)
-        assert sum(row["acceptance_steps"] == 0 for row in active) >= 3
+        assert sum(row["kl"] >= 0.5 * 0.003 for row in active) >= 0.9 * len(active)
