@@ -483,12 +483,14 @@ class DCPU(OffPolicyAlgorithm):
         ``*_q`` networks), else the conservative one's (the executed policy's networks).
         """
         policy = self.policy
+        # The env's action: OFU's policies also output a hallucinated control, which no entropy covers.
+        action_dim = int(self.action_space.shape[0])  # type: ignore[index]
         # SAC and BPTT both maximize a soft return, with one entropy coefficient per procedure.
         entropy: dict[str, Any] = dict(
             target_entropy=self.target_entropy, ent_coef=self.ent_coef, learning_rate=self.lr_schedule(1), device=self.device
         )
         if self.inner_optimizer == "sac":
-            obs_dim, action_dim = int(self.observation_space.shape[0]), int(self.action_space.shape[0])  # type: ignore[index]
+            obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
             capacity = self.rollout_batch_size * max_rollout_length(self.rollout_length) * self.model_buffer_iterations
             buffer = ModelBuffer(capacity, obs_dim, action_dim + policy.hallucination_dim, self.device)
             critic, target = (policy.critic_q, policy.critic_q_target) if local else (policy.critic, policy.critic_target)
@@ -506,7 +508,9 @@ class DCPU(OffPolicyAlgorithm):
             return ConstrainedBPTT(
                 name, actor, reference, value, trust_region, gamma=self.gamma, **self.inner_kwargs, **entropy
             )
-        return ConstrainedPPO(name, actor, reference, value, trust_region, gamma=self.gamma, **self.inner_kwargs)
+        return ConstrainedPPO(
+            name, actor, reference, value, trust_region, gamma=self.gamma, entropy_dims=action_dim, **self.inner_kwargs
+        )
 
     @property
     def local_buffer(self) -> ModelBuffer | None:

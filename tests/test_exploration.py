@@ -84,6 +84,17 @@ def test_ofu_entropy_covers_the_real_action_only(tiny_kwargs):
     th.testing.assert_close(squashed_log_prob(mean, log_std, gaussian), full.log_prob(th.tanh(gaussian), gaussian))
 
 
+def test_ofu_entropy_of_the_ppo_back_end_covers_the_real_action_only(tiny_kwargs):
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, exploration="ofu", inner_optimizer="ppo", **tiny_kwargs)
+    learner = model.conservative_learner
+    assert learner.entropy_dims == 1
+    th.manual_seed(0)
+    mean, log_std = th.randn(8, 4), 0.3 * th.randn(8, 4)
+    gaussian = mean + log_std.exp() * th.randn(8, 4)
+    real = th.distributions.Normal(mean[:, 0], log_std[:, 0].exp()).log_prob(gaussian[:, 0])
+    th.testing.assert_close(learner.entropy_log_prob(mean, log_std, gaussian), real)
+
+
 def test_procedures_hand_on_weights_and_adam_moments(tiny_kwargs):
     model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
     model.learn(100)

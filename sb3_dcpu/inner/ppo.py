@@ -36,6 +36,8 @@ class ConstrainedPPO(InnerOptimizer):
     :param ent_coef: Entropy bonus (estimated by the negative log-probability).
     :param vf_coef: Weight of the value loss.
     :param max_grad_norm: Gradient-norm clipping.
+    :param entropy_dims: The leading action dimensions the entropy bonus covers (``None``: all;
+        OFU's covers the real action, not the hallucinated control).
     """
 
     def __init__(
@@ -51,6 +53,7 @@ class ConstrainedPPO(InnerOptimizer):
         ent_coef: float,
         vf_coef: float,
         max_grad_norm: float,
+        entropy_dims: int | None = None,
     ) -> None:
         super().__init__(name, actor, reference, trust_region)
         self.value_net = value_net
@@ -60,6 +63,7 @@ class ConstrainedPPO(InnerOptimizer):
         self.ent_coef = ent_coef
         self.vf_coef = vf_coef
         self.max_grad_norm = max_grad_norm
+        self.entropy_dims = entropy_dims
 
     @property
     def optimizers(self) -> list[th.optim.Optimizer]:
@@ -96,6 +100,11 @@ class ConstrainedPPO(InnerOptimizer):
             diverged = self.update(trajectories, procedure.gradient_steps, procedure.batch_size, procedure.logger)
         return Improvement(diverged, trajectories.observations[trajectories.valid], trajectories.disagreement)
 
+    def entropy_log_prob(self, mean: th.Tensor, log_std: th.Tensor, gaussian_actions: th.Tensor) -> th.Tensor:
+        """The log-density whose negative estimates the entropy bonus: over the first ``entropy_dims`` dimensions."""
+        dims = self.entropy_dims
+        return gaussian_log_prob(mean[..., :dims], log_std[..., :dims], gaussian_actions[..., :dims])
+
     def update(self, trajectories: Trajectories, gradient_steps: int, batch_size: int, logger: Logger) -> bool:
         """
         Take ``gradient_steps`` minibatch steps on the valid steps of ``trajectories``.
@@ -127,7 +136,10 @@ class ConstrainedPPO(InnerOptimizer):
                 ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs[idx])
             kl = diag_gaussian_kl(mean, log_std, ref_mean, ref_log_std).mean()
             value_loss = F.mse_loss(self.value_net(obs[idx]).reshape(-1), returns[idx])
-            loss = surrogate + self.ent_coef * log_prob.mean() + self.trust_region.penalty(kl) + self.vf_coef * value_loss
+            entropy_log_prob = self.entropy_log_prob(mean, log_std, gaussian_actions[idx])
+            loss = (
+                surrogate + self.ent_coef * entropy_log_prob.mean() + self.trust_region.penalty(kl) + self.vf_coef * value_loss
+            )
             if not all_finite(loss):
                 snapshot.restore()
                 return True
