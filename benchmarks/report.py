@@ -127,7 +127,23 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
         if trust_regions:
             cells += list(row.get("trust_region", ("–", "–")))
         lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    adaptive = adaptive_eta_lines(result)
+    return "\n".join(lines + ([""] + adaptive if adaptive else []))
+
+
+def adaptive_eta_lines(result: dict[str, Any]) -> list[str]:
+    """What Corollary 1's threshold was in the runs of each label that set ``eta2="adaptive"``."""
+    lines = []
+    for label in dict.fromkeys(run["label"] for run in result["runs"]):
+        runs = [run for run in result["runs"] if run["label"] == label]
+        if not all(run.get("hyperparameters", {}).get("eta2") == repr("adaptive") for run in runs):
+            continue
+        medians = [run["trust_region"]["conservative"]["median_eta"] for run in runs]
+        lines.append(
+            f"`{label}` (`eta2='adaptive'`): η2 along a run, each run's median over its iterations, "
+            f"{_median_range(medians, '{:.3g}')} over its seeds."
+        )
+    return lines
 
 
 def micro_table(result: dict[str, Any]) -> str:

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import types
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -281,6 +282,24 @@ def test_monotonicity_is_the_largest_drop_after_the_threshold_and_the_fraction_t
     assert got_fraction == pytest.approx(fraction)
     first = curves.first_reaching(points, -200)
     assert first is None if math.isnan(largest) else (first["steps"], first["return"]) == (500, -150.0)
+
+
+def test_the_table_says_what_the_adaptive_eta2_was_along_its_runs() -> None:
+    def run(label: str, seed: int, eta2: str, median_eta: float) -> dict[str, Any]:
+        summary = {"constrained": 4, "over_eta": 0, "active_in_band": 1.0, "median_eta": median_eta}
+        points = [{"steps": n, "return": value, "train_seconds": n / 10} for n, value in ((0, -900.0), (100, -150.0))]
+        return {
+            "label": label, "seed": seed, "steps": 100, "train_seconds": 10.0, "points": points,
+            "hyperparameters": {"eta2": repr(eta2)}, "trust_region": {"local": summary, "conservative": summary},
+        }  # fmt: skip
+
+    runs = [run("fixed", seed, 0.1, 0.1) for seed in (0, 1)]
+    runs += [run("adaptive", seed, "adaptive", eta) for seed, eta in ((0, 0.004), (1, 0.0115), (2, 0.007))]
+    result = {"env": "Pendulum-v1", "experiment": "t", "random_return": -1000.0, "threshold": -200, "runs": runs}
+    result["protocol"] = {"eval_freq": 100, "eval_episodes": 1}
+    table = report.sample_efficiency_table(result)
+    line = "`adaptive` (`eta2='adaptive'`): η2 along a run, each run's median over its iterations, 0.007 [0.004–0.0115]"
+    assert table.endswith(line + " over its seeds.") and "`fixed` (" not in table
 
 
 @pytest.mark.parametrize(
