@@ -23,13 +23,15 @@ def _distinct_members(obs_dim: int = 3, action_dim: int = 1) -> DynamicsEnsemble
 
 
 @th.no_grad()
-def test_confidence_width_is_the_largest_distance_between_two_elites():
+def test_confidence_width_is_the_largest_distance_between_two_elites_next_states():
     model = _distinct_members()
+    assert model.out_dim == 4  # the next state's 3 dimensions and the learned reward, which eq. 5 leaves out
     model.calibration_scale.fill_(1.5)
     obs, actions = th.randn(10, 3), th.randn(10, 1)
     mean, _ = model(model.normalize_inputs(obs, actions))
+    state = 1.5 * mean[..., :3]
     brute = [
-        max(float(th.linalg.vector_norm(1.5 * (mean[a, i] - mean[b, i]))) for a, b in itertools.combinations(range(4), 2))
+        max(float(th.linalg.vector_norm(state[a, i] - state[b, i])) for a, b in itertools.combinations(range(4), 2))
         for i in range(10)
     ]
     assert float(ModelEnv(model).step(obs, actions).disagreement) == pytest.approx(np.mean(brute), rel=1e-5)

@@ -127,13 +127,14 @@ class DynamicsEnsemble(nn.Module):
         """
         The paper's width of the confidence set (eq. 5), ``omega(s, a) = max_{f, f'} ||f(s, a) - f'(s, a)||_2``
         over pairs of elite members, in normalized target units with the calibration temperature,
-        averaged over the batch (0 with a single elite).
+        averaged over the batch (0 with a single elite). The paper's models map ``(s, a)`` to the
+        next state (its rewards are known), so a learned reward output is left out.
 
         :param elite_means: ``[elites, batch, out]`` normalized predicted means.
         """
         if elite_means.shape[0] < 2:
             return elite_means.new_zeros(())
-        scaled = elite_means * self.calibration_scale
+        scaled = (elite_means * self.calibration_scale)[..., : self.obs_dim]
         pairwise = th.cdist(scaled.transpose(0, 1), scaled.transpose(0, 1))  # [batch, elites, elites]
         return pairwise.amax(dim=(1, 2)).mean()
 
