@@ -331,6 +331,34 @@ def test_line_search_leaves_an_unconstrained_update_alone(tiny_kwargs):
     assert step.fraction == 1.0 and not step.active and step.kl == pytest.approx(before)
 
 
+def test_each_trust_region_is_enforced_on_the_states_of_its_own_procedures_rollouts(tiny_kwargs, monkeypatch):
+    from sb3_dcpu import DCPU
+    from sb3_dcpu.inner import base
+
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
+    rolled, enforced = [], []
+    branched_rollouts = base.branched_rollouts
+
+    def spy_rollouts(model_env, *args, **kwargs):
+        rollouts = branched_rollouts(model_env, *args, **kwargs)
+        rolled.append((model_env.mode, rollouts.states))
+        return rollouts
+
+    monkeypatch.setattr(base, "branched_rollouts", spy_rollouts)
+    for learner in (model.local_learner, model.conservative_learner):
+
+        def spy(obs, *args, original=learner.enforce_trust_region, name=learner.name):
+            enforced.append((name, obs))
+            return original(obs, *args)
+
+        monkeypatch.setattr(learner, "enforce_trust_region", spy)
+    model.learn(125)
+    # Eq. 8's KL on the states pi_{t-1} visits under the mean model, eq. 9's on q_t's under the ensemble.
+    assert [name for name, _ in enforced] == ["local", "conservative"] * 3
+    assert [mode for mode, _ in rolled] == ["mean", "ensemble"] * 3
+    assert all(th.equal(obs, states) for (_, obs), (_, states) in zip(enforced, rolled, strict=True))
+
+
 @pytest.mark.parametrize("inner_optimizer", ["sac", "bptt"])
 def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs, tiny_inner_kwargs, inner_optimizer):
     from benchmarks.trust_region import record_handed_on
