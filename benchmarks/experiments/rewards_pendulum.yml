@@ -1,4 +1,4 @@
-# benchmarks/results/rewards_pendulum.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/rewards_pendulum.yml
+# benchmarks/results/rewards_pendulum.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/rewards_pendulum.yml
 # The learned reward (the members' reward head, the default) against Pendulum-v1's known one
 # (reward_fn='auto', exact: tests/test_reward.py), at the zoo entry, with systems_pendulum's protocol.
 experiment: rewards_pendulum
