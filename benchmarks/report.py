@@ -139,10 +139,7 @@ def adaptive_eta_lines(result: dict[str, Any]) -> list[str]:
         if not all(run.get("hyperparameters", {}).get("eta2") == repr("adaptive") for run in runs):
             continue
         medians = [run["trust_region"]["conservative"]["median_eta"] for run in runs]
-        lines.append(
-            f"`{label}` (`eta2='adaptive'`): η2 along a run, each run's median over its iterations, "
-            f"{_median_range(medians, '{:.3g}')} over its seeds."
-        )
+        lines.append(f"`{label}`: η2 along a run (each run's median) {_median_range(medians, '{:.2g}')} over its seeds.")
     return lines
 
 

@@ -298,8 +298,8 @@ def test_the_table_says_what_the_adaptive_eta2_was_along_its_runs() -> None:
     result = {"env": "Pendulum-v1", "experiment": "t", "random_return": -1000.0, "threshold": -200, "runs": runs}
     result["protocol"] = {"eval_freq": 100, "eval_episodes": 1}
     table = report.sample_efficiency_table(result)
-    line = "`adaptive` (`eta2='adaptive'`): η2 along a run, each run's median over its iterations, 0.007 [0.004–0.0115]"
-    assert table.endswith(line + " over its seeds.") and "`fixed` (" not in table
+    line = "`adaptive`: η2 along a run (each run's median) 0.007 [0.004–0.011] over its seeds."
+    assert table.endswith(line) and "`fixed`:" not in table
 
 
 @pytest.mark.parametrize(
