@@ -176,7 +176,8 @@ class DCPU(OffPolicyAlgorithm):
     :param kl_backtracks: Steps of the line search that hands each constrained procedure's
         policy on: along the line from its reference to where the updates took it, a bisection
         finds the largest step whose KL on the procedure's own model states is at most eta (so
-        the bound holds and binds), and a step whose SAC surrogate falls short of the reference's
+        the bound holds and binds), and a step whose objective (SAC's surrogate, BPTT's model
+        return, PPO's importance-weighted advantage; MPC has none) falls short of the reference's
         by more than 1.645 standard errors (a one-sided 5% test, the states clustered by rollout)
         is cut back by a second bisection to the largest fraction that passes (TRPO's
         acceptance rule read as a test).

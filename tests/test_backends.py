@@ -86,7 +86,7 @@ def test_bptt_gradient_matches_finite_differences(tiny_kwargs, tiny_inner_kwargs
 
     def objective() -> th.Tensor:
         th.manual_seed(1)  # the same action noise and member draws on every evaluation
-        return learner.objective(model_env, start)[0]
+        return learner.objective(model_env, start)[0].mean()
 
     model.dynamics.requires_grad_(False)
     (grad,) = th.autograd.grad(objective(), param)
@@ -123,7 +123,7 @@ def test_bptt_return_is_soft_with_the_entropy_coefficient(tiny_kwargs, tiny_inne
     discounts = model.gamma ** th.arange(learner.horizon, dtype=th.float32)
     bonus = -0.5 * (discounts[:, None] * log_probs).sum(dim=0).mean()
     assert bonus.abs() > 1e-3
-    th.testing.assert_close(soft - plain, bonus, rtol=1e-4, atol=1e-5)
+    th.testing.assert_close(soft.mean() - plain.mean(), bonus, rtol=1e-4, atol=1e-5)
 
 
 def test_planner_errors_name_the_fix(tiny_kwargs, tiny_inner_kwargs) -> None:

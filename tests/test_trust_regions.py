@@ -324,6 +324,61 @@ def test_sac_surrogate_compares_policies_on_the_same_draws(tiny_kwargs):
     assert th.equal(first, second) and not th.equal(first, other)
 
 
+def test_bptt_surrogate_is_its_objective_on_common_random_numbers(tiny_kwargs, tiny_inner_kwargs):
+    from sb3_dcpu import DCPU
+
+    bptt = dict(inner_optimizer="bptt", inner_kwargs=tiny_inner_kwargs["bptt"])
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **bptt, **tiny_kwargs)
+    model.learn(100)
+    learner = model.conservative_learner
+    obs = th.as_tensor(model.replay_buffer.observations[:16, 0])
+    seed = learner.surrogate_draws(th.zeros(16, 1))
+    state = th.get_rng_state()
+    with th.no_grad():
+        first, second, other = (learner.surrogate(obs, draws) for draws in (seed, seed, seed + 1))
+    assert th.equal(th.get_rng_state(), state)  # the run's own random numbers are left as they were
+    assert first.shape == (16,) and th.equal(first, second) and not th.equal(first, other)
+    th.manual_seed(int(seed))
+    with th.no_grad():  # the H-step soft return from each state, through the procedure's own model
+        th.testing.assert_close(first, learner.objective(learner.last_model_env, obs)[0])
+    # It scores the rollouts' start states (the first block of their states), at most a batch of them.
+    assert learner.last_batch_size == model.batch_size
+    states, ids = th.randn(10, 3), th.tensor([0, 1, 2, 3, 0, 1, 2, 0, 1, 0])
+    for batch, kept in ((100, 4), (3, 3)):
+        learner.last_batch_size = batch
+        scored, clusters = learner.surrogate_states(states, ids)
+        assert th.equal(scored, states[:kept]) and clusters is None
+
+
+def test_ppo_surrogate_is_trpos_importance_weighted_advantage(tiny_kwargs, monkeypatch):
+    from sb3_dcpu import DCPU
+
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer="ppo", **tiny_kwargs)
+    learner = model.conservative_learner
+    searched = []
+
+    def spy(obs, *args, original=learner.enforce_trust_region):
+        searched.append(obs)
+        return original(obs, *args)
+
+    monkeypatch.setattr(learner, "enforce_trust_region", spy)
+    model.learn(100)
+    obs = searched[-1]
+    gaussian_actions, advantages = learner.surrogate_batch
+    assert len(gaussian_actions) == len(advantages) == len(obs)
+
+    def log_prob(policy):
+        mean, log_std, _ = policy.get_action_dist_params(obs)
+        return th.distributions.Normal(mean, log_std.exp()).log_prob(gaussian_actions).sum(dim=-1)
+
+    with th.no_grad():
+        ratio = th.exp(log_prob(learner.actor) - log_prob(learner.reference))
+        assert not th.allclose(ratio, th.ones_like(ratio))  # the policy handed on is not the reference
+        th.testing.assert_close(learner.surrogate(obs, None), ratio * advantages)
+        learner.actor.load_state_dict(learner.reference.state_dict())
+        th.testing.assert_close(learner.surrogate(obs, None), advantages)  # the reference scores the advantage itself
+
+
 def test_line_search_leaves_an_unconstrained_update_alone(tiny_kwargs):
     learner, obs = _perturbed_learner(tiny_kwargs, exploration="greedy")  # eta2 is None
     before = _kl(learner, obs)

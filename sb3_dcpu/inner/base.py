@@ -126,11 +126,19 @@ class InnerOptimizer:
     def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor | None:
         """
         The procedure's own objective of the current actor at each state of ``obs``, to be
-        maximized in the mean, with the Gaussian draws ``noise`` fixed (common random numbers,
-        so that two policies are compared on the same draws); ``None`` where the learner has no
-        critic to evaluate it with.
+        maximized in the mean, with the draws ``noise`` (:meth:`surrogate_draws`) fixed (common
+        random numbers, so that two policies are compared on the same draws); ``None`` where
+        the learner has no objective to evaluate a policy with.
         """
         return None
+
+    def surrogate_states(self, obs: th.Tensor, rollout_ids: th.Tensor | None) -> tuple[th.Tensor, th.Tensor | None]:
+        """The states :meth:`surrogate` scores, of the procedure's states ``obs``, and their rollouts: all of them."""
+        return obs, rollout_ids
+
+    def surrogate_draws(self, ref_mean: th.Tensor) -> th.Tensor:
+        """The random draws of :meth:`surrogate`: a standard Gaussian per state and action dimension of ``ref_mean``."""
+        return th.randn_like(ref_mean)
 
     @th.no_grad()
     def enforce_trust_region(self, obs: th.Tensor, bisections: int, rollout_ids: th.Tensor | None = None) -> "TrustRegionStep":
@@ -163,7 +171,7 @@ class InnerOptimizer:
         :param rollout_ids: The rollout each state of ``obs`` belongs to (``None``: each its own).
         """
         ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
-        noise = th.randn_like(ref_mean)  # the surrogate's draws, the same for every policy compared
+        noise = self.surrogate_draws(ref_mean)  # the same for every policy compared
 
         def kl() -> float:
             mean, log_std, _ = self.actor.get_action_dist_params(obs)
@@ -197,8 +205,9 @@ class InnerOptimizer:
         value = kl()
         if eta is None:  # an unconstrained update (greedy, psrl, ofu) is handed on as it is
             return TrustRegionStep(value, 1.0, False, 0.0, 0.0, 0)
+        scored, clusters = self.surrogate_states(obs, rollout_ids)
         move(0.0)
-        baseline = self.surrogate(obs, noise)
+        baseline = self.surrogate(scored, noise)
         move(1.0)
         fraction, active = 1.0, value > eta
         if active:
@@ -214,7 +223,7 @@ class InnerOptimizer:
 
             def test(at: float) -> tuple[bool, float, float]:
                 move(at)
-                mean, error = paired_difference(self.surrogate(obs, noise), baseline, rollout_ids)  # type: ignore[arg-type]
+                mean, error = paired_difference(self.surrogate(scored, noise), baseline, clusters)  # type: ignore[arg-type]
                 return mean >= -ACCEPTANCE_Z * error, mean, error
 
             passed, improvement, standard_error = test(fraction)

@@ -69,6 +69,9 @@ class ConstrainedBPTT(EntropyRegularized):
         self.gamma = gamma
         self.horizon = horizon
         self.max_grad_norm = max_grad_norm
+        # The model the last procedure rolled out through and its batch of start states, :meth:`surrogate`'s.
+        self.last_model_env: ModelEnv | None = None
+        self.last_batch_size = 0
 
     @property
     def optimizers(self) -> list[th.optim.Optimizer]:
@@ -82,6 +85,7 @@ class ConstrainedBPTT(EntropyRegularized):
     def improve(self, procedure: Procedure) -> Improvement:
         """Its own states from a rollout of the actor, then gradient steps through the model, each from fresh real states."""
         rollouts = self._rollouts(procedure, self.horizon)
+        self.last_model_env, self.last_batch_size = procedure.model_env, procedure.batch_size
         with procedure.timed(f"{self.name}_updates"):
             diverged = self.update(
                 procedure.model_env,
@@ -100,7 +104,7 @@ class ConstrainedBPTT(EntropyRegularized):
         :param model_env: The model rolled out through.
         :param start_obs: ``[n, obs_dim]`` real start states.
 
-        :return: ``J`` (mean over start states), the mean KL to the reference along the
+        :return: ``J`` from each start state ``[n]``, the mean KL to the reference along the
             rollout, for the value fit the visited states ``[H, n, obs_dim]`` with their
             detached ``H - t``-step soft returns ``[H, n]``, and the actions' detached
             log-probabilities ``[H, n]`` (for the entropy coefficient).
@@ -133,7 +137,35 @@ class ConstrainedBPTT(EntropyRegularized):
             for t in reversed(range(self.horizon)):
                 running = reward_matrix[t].detach() + self.gamma * running
                 targets[t] = running
-        return ret.mean(), th.stack(kls).mean(), th.stack(states), targets, th.stack(log_probs)
+        return ret, th.stack(kls).mean(), th.stack(states), targets, th.stack(log_probs)
+
+    def evaluated_networks(self) -> list[th.nn.Module]:
+        """The terminal value network, which :meth:`surrogate` evaluates."""
+        return [self.value_net]
+
+    def surrogate_states(self, obs: th.Tensor, rollout_ids: th.Tensor | None) -> tuple[th.Tensor, th.Tensor | None]:
+        """
+        The rollouts' real start states (the first block of ``obs``), at most a batch of them as
+        an update draws, each its own rollout: a return from every visited state would cost
+        ``H`` model steps for each of them in every evaluation of the line search.
+        """
+        starts = len(obs) if rollout_ids is None else int(rollout_ids.max()) + 1
+        return obs[: min(starts, self.last_batch_size)], None
+
+    def surrogate_draws(self, ref_mean: th.Tensor) -> th.Tensor:
+        """A seed for all the draws of :meth:`surrogate`'s rollouts (actions, members, model noise)."""
+        return th.randint(2**62, (), dtype=th.int64)
+
+    def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor:
+        """
+        The procedure's own objective, the ``H``-step soft return :meth:`objective`, from each
+        state of ``obs``, through the model of the last procedure; every policy compared is
+        rolled out on the same draws: the random generators seeded with ``noise``, then put back.
+        """
+        assert self.last_model_env is not None, "a surrogate needs the model of a procedure"
+        with th.random.fork_rng():
+            th.manual_seed(int(noise))
+            return self.objective(self.last_model_env, obs)[0]
 
     def update(self, model_env: ModelEnv, sample_start: Callable[[], th.Tensor], gradient_steps: int, logger: Logger) -> bool:
         """
@@ -157,7 +189,7 @@ class ConstrainedBPTT(EntropyRegularized):
             for _ in range(gradient_steps):
                 with frozen(self.value_net):
                     ret, kl, states, targets, log_probs = self.objective(model_env, sample_start())
-                loss = -ret + self.trust_region.penalty(kl)
+                loss = -ret.mean() + self.trust_region.penalty(kl)
                 if not all_finite(loss):
                     snapshot.restore()
                     return True
@@ -177,7 +209,7 @@ class ConstrainedBPTT(EntropyRegularized):
                 value_loss.backward()
                 nn.utils.clip_grad_norm_(self.value_net.parameters(), self.max_grad_norm)
                 self.value_net.optimizer.step()
-                returns.append(ret.detach())
+                returns.append(ret.mean().detach())
                 actor_losses.append(loss.detach())
                 value_losses.append(value_loss.detach())
         finally:

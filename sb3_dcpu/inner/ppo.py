@@ -64,6 +64,8 @@ class ConstrainedPPO(InnerOptimizer):
         self.vf_coef = vf_coef
         self.max_grad_norm = max_grad_norm
         self.entropy_dims = entropy_dims
+        # The pre-tanh actions and advantages of the last trajectories' valid steps: :meth:`surrogate`'s.
+        self.surrogate_batch: tuple[th.Tensor, th.Tensor] | None = None
 
     @property
     def optimizers(self) -> list[th.optim.Optimizer]:
@@ -96,9 +98,29 @@ class ConstrainedPPO(InnerOptimizer):
         with procedure.timed(f"{self.name}_rollouts"):
             trajectories = imagined_trajectories(procedure.model_env, self.actor, start_obs, procedure.rollout_length)
         self.trust_region.observe_uncertainty(trajectories.disagreement)
+        valid = trajectories.valid
+        # TRPO's surrogate of the line search: the trajectories' actions with the advantages
+        # under the value function before the updates, in the order of the states handed on.
+        self.surrogate_batch = (trajectories.gaussian_actions[valid], self.advantages(trajectories)[0][valid])
         with procedure.timed(f"{self.name}_updates"):
             diverged = self.update(trajectories, procedure.gradient_steps, procedure.batch_size, procedure.logger)
-        return Improvement(diverged, trajectories.observations[trajectories.valid], trajectories.disagreement)
+        rollout_ids = th.arange(valid.shape[1], device=valid.device).expand_as(valid)[valid]
+        return Improvement(diverged, trajectories.observations[valid], trajectories.disagreement, rollout_ids)
+
+    def surrogate(self, obs: th.Tensor, noise: th.Tensor) -> th.Tensor:
+        """
+        TRPO's surrogate at each of the last trajectories' states ``obs``: the advantage of the
+        action taken there, weighted by ``pi(a|s) / pi_ref(a|s)`` (so the reference scores the
+        advantage itself); ``noise`` is unused (the actions are the trajectories').
+        """
+        assert self.surrogate_batch is not None and len(self.surrogate_batch[0]) == len(obs), "the last trajectories' states"
+        gaussian_actions, advantages = self.surrogate_batch
+        mean, log_std, _ = self.actor.get_action_dist_params(obs)
+        ref_mean, ref_log_std, _ = self.reference.get_action_dist_params(obs)
+        log_ratio = gaussian_log_prob(mean, log_std, gaussian_actions) - gaussian_log_prob(
+            ref_mean, ref_log_std, gaussian_actions
+        )
+        return th.exp(log_ratio) * advantages
 
     def entropy_log_prob(self, mean: th.Tensor, log_std: th.Tensor, gaussian_actions: th.Tensor) -> th.Tensor:
         """The log-density whose negative estimates the entropy bonus: over the first ``entropy_dims`` dimensions."""
