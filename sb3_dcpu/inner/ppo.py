@@ -99,11 +99,14 @@ class ConstrainedPPO(InnerOptimizer):
             trajectories = imagined_trajectories(procedure.model_env, self.actor, start_obs, procedure.rollout_length)
         self.trust_region.observe_uncertainty(trajectories.disagreement)
         valid = trajectories.valid
-        # TRPO's surrogate of the line search: the trajectories' actions with the advantages
-        # under the value function before the updates, in the order of the states handed on.
-        self.surrogate_batch = (trajectories.gaussian_actions[valid], self.advantages(trajectories)[0][valid])
         with procedure.timed(f"{self.name}_updates"):
-            diverged = self.update(trajectories, procedure.gradient_steps, procedure.batch_size, procedure.logger)
+            advantages, returns = self.advantages(trajectories)
+            # TRPO's surrogate of the line search: the trajectories' actions with the advantages
+            # under the value function before the updates, in the order of the states handed on.
+            self.surrogate_batch = (trajectories.gaussian_actions[valid], advantages[valid])
+            diverged = self.update(
+                trajectories, advantages, returns, procedure.gradient_steps, procedure.batch_size, procedure.logger
+            )
         rollout_ids = th.arange(valid.shape[1], device=valid.device).expand_as(valid)[valid]
         return Improvement(diverged, trajectories.observations[valid], trajectories.disagreement, rollout_ids)
 
@@ -127,11 +130,21 @@ class ConstrainedPPO(InnerOptimizer):
         dims = self.entropy_dims
         return gaussian_log_prob(mean[..., :dims], log_std[..., :dims], gaussian_actions[..., :dims])
 
-    def update(self, trajectories: Trajectories, gradient_steps: int, batch_size: int, logger: Logger) -> bool:
+    def update(
+        self,
+        trajectories: Trajectories,
+        advantages: th.Tensor,
+        returns: th.Tensor,
+        gradient_steps: int,
+        batch_size: int,
+        logger: Logger,
+    ) -> bool:
         """
         Take ``gradient_steps`` minibatch steps on the valid steps of ``trajectories``.
 
         :param trajectories: On-policy imagined trajectories of ``actor``.
+        :param advantages: Their GAE advantages, ``[horizon, n]`` (:meth:`advantages`).
+        :param returns: Their value targets, ``[horizon, n]``.
         :param gradient_steps: Number of minibatch updates.
         :param batch_size: Minibatch size.
         :param logger: Where ``<name>/actor_loss``, ``value_loss``, ``clip_fraction``, ``kl``, ... go.
@@ -139,7 +152,6 @@ class ConstrainedPPO(InnerOptimizer):
             and dual variable are back at their state from before this call.
         """
         snapshot = Snapshot([self.actor, self.value_net, *self.optimizers, *self.trust_region.state_objects()])
-        advantages, returns = self.advantages(trajectories)
         valid = trajectories.valid.reshape(-1)
         obs = trajectories.observations.reshape(-1, trajectories.observations.shape[-1])[valid]
         gaussian_actions = trajectories.gaussian_actions.reshape(-1, trajectories.gaussian_actions.shape[-1])[valid]
