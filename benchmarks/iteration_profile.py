@@ -6,7 +6,10 @@ of ``benchmarks/algos.py``: by default its zoo hyperparameters for the env) and 
 the seconds per iteration of every part DCPU times itself (``DCPU.timings``; the model fit,
 which runs every ``model_train_freq`` steps, is spread over the iterations), the rest
 (acting in the env, SB3's bookkeeping), and the torch operators that dominate one iteration
-(``torch.profiler``).
+(``torch.profiler``). The profiled steps start after the entry's ``learning_starts`` random
+steps; a spec's ``learning_starts`` sets how much data the profile is taken at, e.g.
+``--algo dcpu:learning_starts=100000`` for one iteration at 100,000 transitions (the fit's and
+the updates' cost depends on the data's amount, not on how it was collected).
 """
 
 import argparse
@@ -54,6 +57,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "seed": args.seed,
         "hyperparameter_source": source,
         "steps": args.steps,
+        "transitions": model.learning_starts,
         "iterations": iterations,
         "steps_per_iteration": args.steps / iterations,
         "seconds_per_iteration": total / iterations,

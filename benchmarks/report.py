@@ -154,12 +154,17 @@ def micro_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _transitions(result: dict[str, Any]) -> str:
+    """What a profile's steps followed: its random transitions, where the file records them."""
+    return f"{result['transitions']:,} random transitions" if "transitions" in result else "learning starts"
+
+
 def profile_table(result: dict[str, Any]) -> str:
     total = result["seconds_per_iteration"]
     lines = [
         f"**One DCPU iteration** (`{result.get('algo', 'dcpu')}` on {result['env']}, {result['iterations']} iterations of "
-        f"{result['steps_per_iteration']:.0f} real steps after learning starts; the model fits that fell in them are "
-        "spread over them):",
+        f"{result['steps_per_iteration']:.0f} real steps after {_transitions(result)}; the model fits that fell in them "
+        "are spread over them):",
         "",
         "| part of one iteration | seconds | share |",
         "| --- | --- | --- |",

@@ -405,6 +405,7 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
     )
     profile = json.loads((tmp_path / "profile.json").read_text())
     assert profile["iterations"] == 4  # 100 steps / train_freq 25
+    assert profile["transitions"] == 50  # the spec's learning_starts: the data the profile is taken at
     parts = profile["parts_per_iteration"]
     assert {"model_fit", "local_rollouts", "local_updates", "local_trust_region", "conservative_updates"} <= set(parts)
     assert sum(parts.values()) == pytest.approx(profile["seconds_per_iteration"])
@@ -448,6 +449,7 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
     report.main(["--results", str(tmp_path), "--out", str(page), "--readme", str(readme), "--headline", "profile"])
     text = readme.read_text()
     assert "old" not in text and "| **total** |" in text and "| model training step" not in text
+    assert "real steps after 50 random transitions" in text
     assert text.startswith("intro\n") and text.endswith("outro\n")
     generated = page.read_text()
     assert generated.startswith(report.PAGE_HEAD)
