@@ -1,4 +1,4 @@
-# benchmarks/results/ofu_sigma_pendulum.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/ofu_sigma_pendulum.yml
+# benchmarks/results/ofu_sigma_pendulum.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/ofu_sigma_pendulum.yml
 # OFU's sigma as HUCRL's (the elites' spread, the default) against the total predictive std,
 # on probabilistic members (with deterministic ones the two are the same), with
 # systems_pendulum's protocol: whether ofu_sigma="total" earns its place as an option.
