@@ -31,7 +31,6 @@ from sb3_dcpu.policies import DCPUPolicy
 from sb3_dcpu.trust_regions import TrustRegion
 
 EXPLORATION_MODES = ("dcpu", "greedy", "psrl", "ofu")
-OFU_SIGMAS = ("epistemic", "total")
 INNER_OPTIMIZERS = ("sac", "ppo", "bptt", "mpc")
 
 
@@ -202,7 +201,6 @@ RULES: dict[str, Rule] = {
     "inner_optimizer": one_of(*INNER_OPTIMIZERS),
     "exploration": one_of(*EXPLORATION_MODES),
     "ofu_beta": POSITIVE,
-    "ofu_sigma": one_of(*OFU_SIGMAS),
     "local_update": BOOL,
     "conservative_update": BOOL,
     "hand_on_critics": BOOL,

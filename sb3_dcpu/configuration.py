@@ -29,7 +29,6 @@ SETTINGS = (
     "inner_optimizer",
     "exploration",
     "ofu_beta",
-    "ofu_sigma",
     "local_update",
     "conservative_update",
     "hand_on_critics",

@@ -152,8 +152,6 @@ class DCPU(OffPolicyAlgorithm):
         action is executed, stored and returned by ``predict``; real transitions enter the
         critic with ``u = 0``; the entropy bonus and target cover the real action only).
     :param ofu_beta: Width beta of the confidence set of ``exploration="ofu"``.
-    :param ofu_sigma: sigma of ``exploration="ofu"``: ``"epistemic"`` (HUCRL: the spread of the
-        elites' means) or ``"total"`` (moment matching, the members' aleatoric variance included).
     :param local_update: Ablation of ``"dcpu"``: ``False`` skips the locally greedy update
         (conservative update only, from pi_{t-1}).
     :param conservative_update: Ablation of ``"dcpu"``: ``False`` skips the conservative
@@ -301,7 +299,6 @@ class DCPU(OffPolicyAlgorithm):
         inner_optimizer: str = "sac",
         exploration: str = "dcpu",
         ofu_beta: float = 1.0,
-        ofu_sigma: str = "epistemic",
         local_update: bool = True,
         conservative_update: bool = True,
         hand_on_critics: bool = True,
@@ -847,7 +844,6 @@ class DCPU(OffPolicyAlgorithm):
             unscale_action=self._unscale_action,
             hallucination_dim=self.policy.hallucination_dim,
             beta=self.ofu_beta,
-            epistemic=self.ofu_sigma == "epistemic",
         )
 
     def _improve(

@@ -202,7 +202,7 @@ def test_each_procedure_starts_from_the_previous_procedures_value_network(tiny_k
 
 
 @th.no_grad()
-def test_ofu_sigma_is_the_elites_spread_or_the_total_std():
+def test_ofu_sigma_is_the_elites_spread_not_their_aleatoric_std():
     th.manual_seed(0)
     model = DynamicsEnsemble(3, 1, ensemble_size=4, hidden_sizes=(16,), model_type="probabilistic")
     model.fitted.fill_(True)
@@ -210,9 +210,9 @@ def test_ofu_sigma_is_the_elites_spread_or_the_total_std():
     center = ModelEnv(model).step(obs, actions).next_obs
     mean, logvar = model(model.normalize_inputs(obs, actions))
     spread = mean.std(dim=0, unbiased=False)[:, :3] * model.target_std[:3]  # HUCRL's epistemic sigma
-    total = (mean.var(dim=0, unbiased=False) + logvar.exp().mean(dim=0)).sqrt()[:, :3] * model.target_std[:3]
     optimistic = dict(mode="optimistic", hallucination_dim=3, beta=2.0)
     epistemic = ModelEnv(model, **optimistic).step(obs, th.cat([actions, u], dim=1)).next_obs
-    both = ModelEnv(model, **optimistic, epistemic=False).step(obs, th.cat([actions, u], dim=1)).next_obs
     th.testing.assert_close(epistemic - center, 2.0 * spread, atol=1e-5, rtol=1e-4)
-    th.testing.assert_close(both - center, 2.0 * total, atol=1e-5, rtol=1e-4)
+    # Probabilistic members: the aleatoric variance is large enough here to tell the two apart.
+    total = (mean.var(dim=0, unbiased=False) + logvar.exp().mean(dim=0)).sqrt()[:, :3] * model.target_std[:3]
+    assert not th.allclose(epistemic - center, 2.0 * total, atol=1e-3)

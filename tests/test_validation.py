@@ -110,7 +110,6 @@ BAD_VALUES = [
     ("max_divergences", 0),
     ("max_divergences", INF),
     ("reward_fn", "pendulum"),
-    ("ofu_sigma", "aleatoric"),
     ("termination_fn", "hopper"),
     ("stats_window_size", 0),
     ("tensorboard_log", 1),

@@ -55,8 +55,6 @@ class ModelEnv:
         (``mode="optimistic"``: the observation size); the model and the two functions see only
         the real action.
     :param beta: Confidence-set width of ``mode="optimistic"``.
-    :param epistemic: ``mode="optimistic"``'s sigma: the spread of the elites' means (HUCRL)
-        or, if ``False``, the moment-matched total std, aleatoric included.
     """
 
     def __init__(
@@ -69,7 +67,6 @@ class ModelEnv:
         unscale_action: Callable[[th.Tensor], th.Tensor] | None = None,
         hallucination_dim: int = 0,
         beta: float = 1.0,
-        epistemic: bool = True,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode={mode!r} is not a model env mode: use one of {MODES}.")
@@ -90,7 +87,6 @@ class ModelEnv:
         self.unscale_action = unscale_action
         self.hallucination_dim = hallucination_dim
         self.beta = beta
-        self.epistemic = epistemic
         self.nonfinite = 0  # predictions discarded for NaN/inf
 
     def in_mode(self, mode: str, member: int | None = None) -> "ModelEnv":
@@ -104,7 +100,6 @@ class ModelEnv:
             self.unscale_action,
             self.hallucination_dim,
             self.beta,
-            self.epistemic,
         )
 
     def draw_members(self, n: int) -> th.Tensor | None:
@@ -201,7 +196,7 @@ class ModelEnv:
             target = center
         elif self.mode == "optimistic":
             assert hallucination is not None  # hallucination_dim == obs_dim (checked at construction)
-            _, std = model.moments(all_mean, None if self.epistemic else all_logvar)
+            _, std = model.moments(all_mean, None)  # HUCRL's epistemic sigma: the spread of the elites' means
             u = th.cat([hallucination, hallucination.new_zeros(batch, model.out_dim - model.obs_dim)], dim=1)
             target = center + self.beta * std * u
         else:
