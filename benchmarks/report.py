@@ -74,7 +74,8 @@ def _trust_region_cells(runs: list[dict[str, Any]]) -> tuple[str, str]:
     """
     Over a label's seeds, per procedure (the local one, then the executed one: conservative,
     or greedy/psrl/ofu): the median fraction of its active iterations that end at 0.5 eta or
-    more, and how many policies went past eta; "–" for a procedure with no trust region.
+    more (in brackets, of those the acceptance rule did not cut, where the runs recorded it), and
+    how many policies went past eta; "–" for a procedure with no trust region.
     """
     in_band, past = [], []
     for slot in range(2):
@@ -84,7 +85,9 @@ def _trust_region_cells(runs: list[dict[str, Any]]) -> tuple[str, str]:
             past.append("–")
             continue
         fractions = [summary["active_in_band"] for summary in summaries if summary.get("active_in_band") is not None]
-        in_band.append(f"{np.median(fractions):.2f}" if fractions else "never active")
+        uncut = [summary["active_uncut_in_band"] for summary in summaries if summary.get("active_uncut_in_band") is not None]
+        cell = f"{np.median(fractions):.2f}" if fractions else "never active"
+        in_band.append(f"{cell} ({np.median(uncut):.2f})" if uncut else cell)
         past.append(str(sum(summary["over_eta"] for summary in summaries if summary["constrained"])))
     return " / ".join(in_band), " / ".join(past)
 
@@ -109,7 +112,10 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
         header += [f"largest drop after ≥ {threshold:g}", "evaluations that drop"]
     trust_regions = any("trust_region" in row for row in rows)
     if trust_regions:
-        header += ["active trust regions ending ≥ 0.5 η (local / executed)", "policies past η (local / executed)"]
+        header += [
+            "active trust regions ending ≥ 0.5 η (local / executed; in brackets, of those the acceptance rule did not cut)",
+            "policies past η (local / executed)",
+        ]
     lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
         cells = [f"`{row['label']}`", " ".join(map(str, row["seeds"])), str(row["budget"])]
@@ -201,17 +207,22 @@ def trust_region_table(result: dict[str, Any]) -> str:
         f"{' '.join(map(str, result['seeds']))}; every iteration's handed-on policy):",
         "",
         "| procedure | iterations | KL above η | active (full step past η) | active ending at ≥ 0.5 η "
+        "| active and not cut by the acceptance rule: ending at ≥ 0.5 η "
         "| median KL/η when active | cut by the acceptance rule | median η |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, summary in result["summary"].items():
         if not summary.get("constrained"):
             continue
         in_band = "–" if summary["active_in_band"] is None else f"{summary['active_in_band']:.1%}"
+        uncut = summary.get("active_uncut_in_band")
+        uncut_in_band = "–" if uncut is None else f"{uncut:.1%} of {summary['active_uncut']}"
+        if "active_uncut" not in summary:
+            uncut_in_band = "not recorded"
         median = "–" if summary["active_median_kl_over_eta"] is None else f"{summary['active_median_kl_over_eta']:.3f}"
         lines.append(
-            f"| {name} | {summary['constrained']} | {summary['over_eta']} | {summary['active']} | {in_band} | {median} "
-            f"| {summary['cut_by_acceptance']} | {summary['median_eta']:.3g} |"
+            f"| {name} | {summary['constrained']} | {summary['over_eta']} | {summary['active']} | {in_band} "
+            f"| {uncut_in_band} | {median} | {summary['cut_by_acceptance']} | {summary['median_eta']:.3g} |"
         )
     return "\n".join(lines)
 

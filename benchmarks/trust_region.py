@@ -60,6 +60,9 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         return {"iterations": len(rows), "constrained": 0}
     active = [row for row in constrained if row["active"]]
     ratios = [row["kl"] / row["eta"] for row in active if row["eta"] > 0]
+    # The acceptance rule cuts a step that lowers the surrogate, inside the band or not: the
+    # bisection alone is judged on the active iterations it did not cut.
+    uncut = [row["kl"] / row["eta"] for row in active if row["eta"] > 0 and row["acceptance_steps"] == 0]
     return {
         "iterations": len(rows),
         "constrained": len(constrained),
@@ -68,6 +71,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "active": len(active),
         "active_in_band": sum(ratio >= 0.5 for ratio in ratios) / len(ratios) if ratios else None,
         "active_median_kl_over_eta": float(np.median(ratios)) if ratios else None,
+        "active_uncut": len(uncut),
+        "active_uncut_in_band": sum(ratio >= 0.5 for ratio in uncut) / len(uncut) if uncut else None,
         "dropped": sum(row["fraction"] == 0.0 for row in constrained),
         # Steps the acceptance rule cut because they lowered the surrogate.
         "cut_by_acceptance": sum(row["acceptance_steps"] > 0 for row in constrained),

@@ -36,6 +36,7 @@ from benchmarks import (
     sample_efficiency,
     saturation,
     step_cost,
+    trust_region,
 )
 from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
@@ -282,6 +283,31 @@ def test_monotonicity_is_the_largest_drop_after_the_threshold_and_the_fraction_t
     assert got_fraction == pytest.approx(fraction)
     first = curves.first_reaching(points, -200)
     assert first is None if math.isnan(largest) else (first["steps"], first["return"]) == (500, -150.0)
+
+
+def test_the_trust_region_summary_judges_the_bisection_on_the_steps_the_acceptance_rule_kept() -> None:
+    def row(kl: float, active: bool, cut: int) -> dict[str, Any]:
+        return {"eta": 0.1, "kl": kl, "active": active, "acceptance_steps": cut, "fraction": 1.0, "improvement": 0.0}
+
+    # Four active iterations: two kept on the boundary, one kept far inside, one cut by the acceptance rule.
+    rows = [row(0.1, True, 0), row(0.099, True, 0), row(0.02, True, 0), row(0.01, True, 3), row(0.03, False, 0)]
+    summary = trust_region.summarize(rows)
+    assert (summary["active"], summary["active_in_band"], summary["cut_by_acceptance"]) == (4, 0.5, 1)
+    assert (summary["active_uncut"], summary["active_uncut_in_band"]) == (3, pytest.approx(2 / 3))
+    table = report.trust_region_table(
+        {"algo": "dcpu", "env": "Pendulum-v1", "steps": 100, "seeds": [0], "summary": {"local": summary}}
+    )
+    assert "| local | 5 | 0 | 4 | 50.0% | 66.7% of 3 |" in table
+    old = {key: value for key, value in summary.items() if not key.startswith("active_uncut")}
+    assert "| 50.0% | not recorded |" in report.trust_region_table(
+        {**{"algo": "dcpu", "env": "e", "steps": 1, "seeds": [0]}, "summary": {"local": old}}
+    )
+    conservative = {"constrained": 0}
+    assert (
+        report._trust_region_cells([{"trust_region": {"local": summary, "conservative": conservative}}])[0]
+        == "0.50 (0.67) / –"
+    )
+    assert report._trust_region_cells([{"trust_region": {"local": old, "conservative": conservative}}])[0] == "0.50 / –"
 
 
 def test_the_table_says_what_the_adaptive_eta2_was_along_its_runs() -> None:
