@@ -112,10 +112,9 @@ def sample_efficiency_table(result: dict[str, Any]) -> str:
         header += [f"largest drop after ≥ {threshold:g}", "evaluations that drop"]
     trust_regions = any("trust_region" in row for row in rows)
     if trust_regions:
-        header += [
-            "active trust regions ending ≥ 0.5 η (local / executed; in brackets, of those the acceptance rule did not cut)",
-            "policies past η (local / executed)",
-        ]
+        uncut = any("active_uncut" in summary for run in result["runs"] for summary in run.get("trust_region", {}).values())
+        kept = "; in brackets, of those the acceptance rule did not cut" if uncut else ""
+        header += [f"active trust regions ending ≥ 0.5 η (local / executed{kept})", "policies past η (local / executed)"]
     lines += ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in rows:
         cells = [f"`{row['label']}`", " ".join(map(str, row["seeds"])), str(row["budget"])]

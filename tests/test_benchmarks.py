@@ -149,6 +149,7 @@ def test_sample_efficiency_writes_results_the_report_reads(
     assert "`sac:learning_starts=50,batch_size=16`" in table and "| 0 1 | 100 | 0 [0–0] |" in table
     sac_row = next(line for line in table.splitlines() if line.startswith("| `sac:"))
     assert "policies past η (local / executed)" in table and sac_row.endswith("| – | – |")
+    assert "in brackets, of those the acceptance rule did not cut" in table  # the runs recorded that share
 
     # --append replaces a (label, seed) pair and keeps the others; this time the options are an
     # experiment file, with the seeds, the output folder and the workers given beside it.
@@ -324,6 +325,7 @@ def test_the_table_says_what_the_adaptive_eta2_was_along_its_runs() -> None:
     result = {"env": "Pendulum-v1", "experiment": "t", "random_return": -1000.0, "threshold": -200, "runs": runs}
     result["protocol"] = {"eval_freq": 100, "eval_episodes": 1}
     table = report.sample_efficiency_table(result)
+    assert "in brackets" not in table  # these runs did not record the share the acceptance rule kept
     line = "`adaptive`: η2 along a run (each run's median) 0.007 [0.004–0.011] over its seeds."
     assert table.endswith(line) and "`fixed`:" not in table
 
