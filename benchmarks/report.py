@@ -214,10 +214,12 @@ def trust_region_table(result: dict[str, Any]) -> str:
         if not summary.get("constrained"):
             continue
         in_band = "–" if summary["active_in_band"] is None else f"{summary['active_in_band']:.1%}"
-        uncut = summary.get("active_uncut_in_band")
-        uncut_in_band = "–" if uncut is None else f"{uncut:.1%} of {summary['active_uncut']}"
         if "active_uncut" not in summary:
             uncut_in_band = "not recorded"
+        elif summary["active_uncut_in_band"] is None:
+            uncut_in_band = "–"
+        else:
+            uncut_in_band = f"{summary['active_uncut_in_band']:.1%} of {summary['active_uncut']}"
         median = "–" if summary["active_median_kl_over_eta"] is None else f"{summary['active_median_kl_over_eta']:.3f}"
         lines.append(
             f"| {name} | {summary['constrained']} | {summary['over_eta']} | {summary['active']} | {in_band} "

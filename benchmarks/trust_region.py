@@ -53,6 +53,11 @@ def record_handed_on(model: Any) -> dict[str, list[dict[str, float]]]:
     return records
 
 
+def _in_band_share(ratios: list[float]) -> float | None:
+    """The share of KL/eta ratios at 0.5 or more (``None`` for none)."""
+    return sum(ratio >= 0.5 for ratio in ratios) / len(ratios) if ratios else None
+
+
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The bound (KL <= eta), how often it was active, and how close to eta the active iterations end."""
     constrained = [row for row in rows if row["eta"] is not None]
@@ -69,10 +74,10 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "over_eta": sum(row["kl"] > row["eta"] * (1 + 1e-6) for row in constrained),
         "max_kl_over_eta": max(row["kl"] / row["eta"] for row in constrained if row["eta"] > 0),
         "active": len(active),
-        "active_in_band": sum(ratio >= 0.5 for ratio in ratios) / len(ratios) if ratios else None,
+        "active_in_band": _in_band_share(ratios),
         "active_median_kl_over_eta": float(np.median(ratios)) if ratios else None,
         "active_uncut": len(uncut),
-        "active_uncut_in_band": sum(ratio >= 0.5 for ratio in uncut) / len(uncut) if uncut else None,
+        "active_uncut_in_band": _in_band_share(uncut),
         "dropped": sum(row["fraction"] == 0.0 for row in constrained),
         # Steps the acceptance rule cut because they lowered the surrogate.
         "cut_by_acceptance": sum(row["acceptance_steps"] > 0 for row in constrained),
