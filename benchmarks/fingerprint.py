@@ -5,6 +5,12 @@
 then takes on fixed observations. Two checkouts whose fingerprints are equal on one machine
 run the same: a refactoring that must not change behaviour is checked by running this in both
 and comparing the files (``--compare b.json`` does it and exits 1 on a difference).
+
+``--env InvertedPendulum-v5 --algos dcpu psrl ...`` fingerprints benchmark specs instead
+(``benchmarks/algos.py``: each at the env's zoo entry, as the benchmarks run it) on the env's
+first reset observations: whether a result file's rows made at an older commit are what the
+current code gives, spec by spec (``--steps`` must then pass the zoo entry's
+``learning_starts``).
 """
 
 import argparse
@@ -13,9 +19,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch as th
 
+from benchmarks.algos import dcpu_model
 from sb3_dcpu import DCPU
 
 SMALL: dict[str, Any] = dict(
@@ -58,13 +66,31 @@ def fingerprint(steps: int = 300, seed: int = 3) -> dict[str, list[float]]:
     return prints
 
 
+def spec_fingerprint(env_id: str, specs: list[str], steps: int, seed: int = 0) -> dict[str, list[float]]:
+    """Each benchmark spec's deterministic actions on ``env_id``'s first four reset observations after ``steps`` env steps."""
+    th.set_num_threads(1)
+    env = gym.make(env_id)
+    obs = np.stack([env.reset(seed=i)[0] for i in range(4)])
+    prints = {}
+    for spec in specs:
+        model, _ = dcpu_model(spec, env_id, steps, seed)
+        model.learn(steps)
+        prints[spec] = model.predict(obs, deterministic=True)[0].ravel().tolist()
+    return prints
+
+
 def main(argv: list[str] | None = None) -> dict[str, list[float]]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--steps", type=int, default=300, help="env steps per run (100 are random)")
+    parser.add_argument("--steps", type=int, default=300, help="env steps per run (100 of the small cases' are random)")
     parser.add_argument("--compare", type=Path, default=None, help="another checkout's fingerprint")
+    parser.add_argument("--env", default=None, help="with --algos: the env the specs run on")
+    parser.add_argument("--algos", nargs="+", default=None, help="benchmark specs to fingerprint instead of the small cases")
+    parser.add_argument("--seed", type=int, default=0, help="with --algos: the runs' seed")
     args = parser.parse_args(argv)
-    prints = fingerprint(args.steps)
+    if (args.env is None) != (args.algos is None):
+        parser.error("--env and --algos go together: the specs to fingerprint and the env they run on")
+    prints = fingerprint(args.steps) if args.algos is None else spec_fingerprint(args.env, args.algos, args.steps, args.seed)
     args.out.write_text(json.dumps(prints, indent=1))
     if args.compare is not None:
         other = json.loads(args.compare.read_text())

@@ -710,6 +710,17 @@ def test_fingerprints_compare_two_checkouts(tmp_path: Path) -> None:
         fingerprint.main(["--out", str(tmp_path / "c.json"), "--steps", "110", "--compare", str(tmp_path / "changed.json")])
 
 
+def test_spec_fingerprints_tell_the_specs_apart_and_repeat(tmp_path: Path) -> None:
+    specs = ["dcpu:learning_starts=50,gradient_steps=5", "psrl:learning_starts=50,gradient_steps=5"]
+    options = ["--env", "Pendulum-v1", "--algos", *specs, "--steps", "100"]
+    first = fingerprint.main(["--out", str(tmp_path / "a.json"), *options])
+    assert list(first) == specs and all(len(actions) == 4 for actions in first.values())
+    assert first[specs[0]] != first[specs[1]]
+    fingerprint.main(["--out", str(tmp_path / "b.json"), *options, "--compare", str(tmp_path / "a.json")])
+    with pytest.raises(SystemExit):
+        fingerprint.main(["--out", str(tmp_path / "c.json"), "--algos", specs[0]])
+
+
 def test_mbrl_mbpo_evaluates_and_records_as_sample_efficiency_does(tmp_path: Path) -> None:
     """mbrl-lib's MBPO runs in its own venv: its protocol and JSON are checked here, without mbrl."""
     # That venv has torch, yaml, numpy and gymnasium, not this project's packages: none may be imported.
