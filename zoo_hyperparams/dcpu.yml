@@ -14,6 +14,8 @@
 # 50 updates per procedure and iteration, half the default: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1` at 3ac31ba).
 # A model fit every 100 steps, not 250: 9 of 10 main-job seeds at -200 against 7, in 1.16x the seconds side by side
 # (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_Pendulum-v1`, `main_job_fit_every_250`).
+# Fits to early stopping: a budget of 100 or 200 minibatch steps per fit takes 0.79 and 0.87x the seconds per env step,
+# but left 1 and 2 of 5 seeds short of -200 at 2,000 steps, against none (`fit_budget_pendulum`).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
