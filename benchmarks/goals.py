@@ -3,7 +3,8 @@
 Every figure is read from a result file in ``benchmarks/results/`` (named in the table's
 footer, whose own footer on the benchmarks page gives its command): the cost of a real env
 step on HalfCheetah-v5 against SAC's in the same run (``step_cost_HalfCheetah-v5.json``),
-the seconds to -200 on Pendulum-v1 against SAC's beside it (``systems_pendulum.json``), the
+the seconds to -200 on Pendulum-v1 against SAC's beside it (:data:`WALLCLOCK`: every run of
+the zoo entry with SAC side by side, each ratio shown, the goal met only if all meet it), the
 main job over ten seeds (``main_job_Pendulum-v1.json``) and the return per env step that the
 speed settings must not lose (:data:`RETURNS`: the runs before the speed work and since).
 """
@@ -33,9 +34,12 @@ RETURNS = (
     ("Pusher-v5", 30_000, ("pusher", "dcpu:steps=30000"), None),
 )
 
+# The Pendulum-v1 results whose `dcpu` (the zoo entry) ran beside SAC, one process per core.
+WALLCLOCK = ("systems_pendulum", "fit_budget_pendulum")
+
 SOURCES = {
     "step_cost": "step_cost_HalfCheetah-v5",
-    "wallclock": "systems_pendulum",
+    **{stem: stem for stem in WALLCLOCK},
     "main_job": "main_job_Pendulum-v1",
     **{run[0]: run[0] for *_, before, since in RETURNS for run in (before, since) if run is not None},
 }
@@ -60,10 +64,10 @@ def _cost(result: dict[str, Any], label: str, transitions: int) -> float:
 
 
 def _seconds_to(result: dict[str, Any], label: str) -> float:
-    """The median over seeds of the training seconds to the first evaluation at the threshold (inf: never)."""
+    """The median over seeds of ``label``'s training seconds to its first evaluation at the threshold (inf: never)."""
     seconds = []
     for run in result["runs"]:
-        if run["label"].split(":")[0] == label:
+        if run["label"] == label:
             first = first_reaching(run["points"], result["threshold"])
             seconds.append(np.inf if first is None else first["train_seconds"])
     return float(np.median(seconds))
@@ -87,8 +91,11 @@ def speed_goals_table(results_dir: Path) -> str:
     rate = {n: 1000.0 / dcpu[n] for n in (low, high)}
     growth = dcpu[high] / dcpu[low]
     ratios = {n: dcpu[n] / sac[n] for n in (low, high)}
-    wall = r["wallclock"]
-    dcpu_s, sac_s = _seconds_to(wall, "dcpu"), _seconds_to(wall, "sac")
+    walls = []
+    for stem in WALLCLOCK:
+        sac_label = next(run["label"] for run in r[stem]["runs"] if run["algo"] == "SAC")
+        walls.append((stem, _seconds_to(r[stem], "dcpu"), _seconds_to(r[stem], sac_label)))
+    wall = r[WALLCLOCK[0]]
     job = r["main_job"]
     job_s = [run["job_seconds"] for run in job["runs"]]  # the whole job: "finishes in under a minute"
     reached = sum(run["mean_return"] >= job["threshold"] for run in job["runs"])
@@ -113,9 +120,9 @@ def speed_goals_table(results_dir: Path) -> str:
         ),
         (
             f"{wall['env']}: seconds to {wall['threshold']:g} / SAC's",
-            f"{dcpu_s:.0f} / {sac_s:.0f} = {dcpu_s / sac_s:.2f}×",
+            "; ".join(f"{dcpu_s:.0f} / {sac_s:.0f} = {dcpu_s / sac_s:.2f}× (`{stem}`)" for stem, dcpu_s, sac_s in walls),
             "< 1×",
-            _yes(dcpu_s < sac_s),
+            _yes(all(dcpu_s < sac_s for _, dcpu_s, sac_s in walls)),
         ),
         (
             f"main job ({job['cores']} core{'s' * (job['cores'] != 1)}), seeds {job['seeds'][0]}-{job['seeds'][-1]}: "

@@ -525,6 +525,20 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
     (tmp_path / "main_job_Pendulum-v1.json").write_text(json.dumps(job))
     row = next(line for line in goals.speed_goals_table(tmp_path).splitlines() if line.startswith("| main job"))
     assert row.endswith("| 59 [59–61]; 10 of 10 | < 60; every seed | **no** |")
+
+    # The wall-clock goal is met only where the entry beat SAC in every side-by-side result.
+    def wallclock_row(seconds: dict[str, float]) -> str:
+        for stem, value in seconds.items():
+            wall = json.loads((RESULTS / f"{stem}.json").read_text())
+            for run in wall["runs"]:
+                for point in run["points"] if run["label"] == "dcpu" else []:
+                    point["train_seconds"] = value
+            (tmp_path / f"{stem}.json").write_text(json.dumps(wall))
+        return next(line for line in goals.speed_goals_table(tmp_path).splitlines() if "seconds to -200" in line)
+
+    assert wallclock_row(dict.fromkeys(goals.WALLCLOCK, 1.0)).endswith("| yes |")
+    slow_in_one = {**dict.fromkeys(goals.WALLCLOCK, 1.0), goals.WALLCLOCK[0]: 1e6}
+    assert wallclock_row(slow_in_one).endswith("| **no** |")
     (tmp_path / "pusher.json").unlink()
     with pytest.raises(ValueError, match="pusher.json, which is missing"):
         goals.speed_goals_table(tmp_path)
