@@ -1,7 +1,7 @@
 # benchmarks/results/fit_budget_pendulum.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/fit_budget_pendulum.yml --workers 2
 # Budgets of 100 and 200 minibatch steps per model fit (the authors' 20 epochs are about 160 at
-# 2,000 transitions) against fits to early stopping, which run from 36 to 800 steps a fit here;
-# SB3's SAC beside them for the wall-clock to -200, as in `systems_pendulum`.
+# 2,000 transitions) against fits to early stopping; SB3's SAC beside them for the wall-clock
+# to -200, as in `systems_pendulum`.
 experiment: fit_budget_pendulum
 env: Pendulum-v1
 algos:
