@@ -25,6 +25,7 @@ Pendulum-v1:
   model_kwargs:
     hidden_sizes: [128, 128, 128]
     ensemble_size: 5
+    background: false
   learning_rate: 1.0e-3
   eta1: 0.1
   eta2: 0.1
