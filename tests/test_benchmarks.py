@@ -70,7 +70,8 @@ def test_spec_parsing() -> None:
         _, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
         assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (100, 2000)
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("dcpu:model_kwargs={'max_epochs':50}"), "Pendulum-v1", 1000)
-    assert kwargs["model_kwargs"] == {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "max_epochs": 50}  # entry by entry
+    entry = {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "background": False}
+    assert kwargs["model_kwargs"] == {**entry, "max_epochs": 50}  # entry by entry
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
     assert kwargs["gradient_steps"] == dcpu["gradient_steps"]  # two procedures, as DCPU
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo-like"), "Pendulum-v1", 1000)

@@ -13,7 +13,9 @@
 # 10-step model rollouts, one elite member each (`rollouts_pendulum`: the fewest failed seeds and drops of 1, 3, 5 and 10),
 # 50 updates per procedure and iteration, half the default: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1` at 3ac31ba).
 # A model fit every 100 steps, not 250: 9 of 10 main-job seeds at -200 against 7, in 1.16x the seconds side by side
-# (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_Pendulum-v1`, `main_job_fit_every_250`).
+# (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_fit_every_100`, `main_job_fit_every_250`).
+# The model fits synchronously: on two cores, the fit in a worker thread (one refit behind) gave 6 of 10 main-job seeds
+# at -200 in 102 [72-120] s, the synchronous fit 8 of 10 in 127 [105-152] s (`main_job_background_2cores`, `main_job_Pendulum-v1`).
 # Fits to early stopping: a budget of 100 or 200 minibatch steps per fit takes 0.79 and 0.87x the seconds per env step,
 # but left 1 and 2 of 5 seeds short of -200 at 2,000 steps, against none (`fit_budget_pendulum`).
 Pendulum-v1:
