@@ -376,13 +376,14 @@ def report(
 
 
 def _provenance(result: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
-    """The invocations whose runs are still in the result file, and the machine they ran on."""
+    """The invocations whose runs are still in the result file, and the machines they ran on."""
     invocations = result.get("invocations", [result])
     used = {run.get("invocation") for run in result.get("runs", [])}
     if used and None not in used:
         invocations = [invocations[i] for i in sorted(used)]
-    machine = invocations[0]["machine"]
-    return invocations, f"{machine['cpu']} ({machine['logical_cpus']} CPUs)"
+    # Seeds grown in sittings can run on different machines: each is named, in order of use.
+    machines = [f"{inv['machine']['cpu']} ({inv['machine']['logical_cpus']} CPUs)" for inv in invocations]
+    return invocations, " and ".join(dict.fromkeys(machines))
 
 
 def _at_commit(invocation: dict[str, Any]) -> str:

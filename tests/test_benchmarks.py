@@ -931,3 +931,17 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
         with pytest.raises(ValueError, match=message):
             report.main([*argv, *stems])
         assert not page.exists()  # refused before the page was written
+
+
+def test_a_result_grown_on_two_machines_names_both(tmp_path: Path) -> None:
+    result = _curve_result("Pendulum-v1", [("SAC", 0, [0, 5], 0.01), ("SAC", 1, [0, 6], 0.01), ("SAC", 2, [0, 7], 0.01)])
+    other = {"command": "cmd --append", "commit": "b" * 40, "machine": {"cpu": "other cpu", "logical_cpus": 4}}
+    result["invocations"].append(other)
+    result["invocations"].append(dict(other, command="cmd --append --seeds 2"))
+    result["runs"][1]["invocation"], result["runs"][2]["invocation"] = 1, 2
+    (tmp_path / "grown.json").write_text(json.dumps(result))
+    page = report.report(tmp_path, experiments=tmp_path)
+    assert "on cpu (2 CPUs) and other cpu (4 CPUs)." in page
+    result["runs"] = result["runs"][1:]  # the first machine's runs replaced: only the other is named
+    (tmp_path / "grown.json").write_text(json.dumps(result))
+    assert "on other cpu (4 CPUs)." in report.report(tmp_path, experiments=tmp_path)

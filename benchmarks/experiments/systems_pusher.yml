@@ -1,4 +1,4 @@
-# benchmarks/results/systems_pusher.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/systems_pusher.yml --checkpoint-dir CKPT --checkpoint-freq 1000 (then --resume in later sittings)
+# benchmarks/results/systems_pusher.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/systems_pusher.yml --checkpoint-dir CKPT --checkpoint-freq 1000 (then --resume in later sittings)
 # Issue 17's systems table on Pusher-v5 at HUCRL's budget: horizon 150, 15,000 steps, 3 seeds,
 # every system at the zoo entry's updates and rollouts per iteration. About 30 minutes a run on
 # one core of the 2-core Xeon (24 runs, 12 core-hours), so it is grown one system and seed at a
