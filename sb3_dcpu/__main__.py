@@ -3,9 +3,10 @@
 Usage: ``python -m sb3_dcpu [--env Pendulum-v1] [--timesteps 2000] [--seed 0] [--save PATH]``
 
 DCPU runs with the zoo entry for the env (``zoo_hyperparams/dcpu.yml``) where there is one,
-and with one torch thread, so that a seed gives the same run on a machine whatever else it
-is doing. Where the benchmark suite has measured SAC on the env, the result line says how
-many env steps SAC needed to first reach the same return.
+on the env made with the entry's ``env_kwargs`` (as rl_zoo3 makes it), and with one torch
+thread, so that a seed gives the same run on a machine whatever else it is doing. Where the
+benchmark suite has measured SAC on the env, the result line says how many env steps SAC
+needed to first reach the same return.
 """
 
 import argparse
@@ -21,7 +22,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_dcpu import DCPU
-from sb3_dcpu.zoo import default_config_path, zoo_entry
+from sb3_dcpu.zoo import default_config_path, zoo_entry, zoo_env_kwargs
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
 
@@ -50,6 +51,15 @@ def hyperparameters(env_id: str) -> tuple[dict[str, Any], str]:
     except FileNotFoundError:
         entry = None
     return (entry, "its zoo entry") if entry is not None else ({}, "DCPU's defaults")
+
+
+def make_env(env_id: str) -> gym.Env:
+    """``env_id`` as rl_zoo3 makes it for the zoo entry: with the entry's ``env_kwargs`` (Pusher-v5's horizon of 150)."""
+    try:
+        env_kwargs = zoo_env_kwargs(default_config_path(), env_id)
+    except FileNotFoundError:
+        env_kwargs = {}
+    return gym.make(env_id, **env_kwargs)
 
 
 def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | None:
@@ -85,14 +95,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(argv)
     th.set_num_threads(args.threads)
     kwargs, source = hyperparameters(args.env)
-    model = DCPU("MlpPolicy", args.env, seed=args.seed, device=args.device, verbose=args.verbose, **kwargs)
+    model = DCPU("MlpPolicy", make_env(args.env), seed=args.seed, device=args.device, verbose=args.verbose, **kwargs)
     start = time.perf_counter()
     model.learn(args.timesteps, progress_bar=True)
     seconds = time.perf_counter() - start
     if args.save:
         model.save(args.save)
         print(f"Saved the model to {args.save}")
-    eval_env = Monitor(gym.make(args.env))
+    eval_env = Monitor(make_env(args.env))
     eval_env.reset(seed=args.seed + 10_000)
     mean_return, std_return = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
     print(

@@ -48,7 +48,7 @@ from sb3_dcpu.inner.ppo import ConstrainedPPO
 from sb3_dcpu.inner.sac import ConstrainedSAC
 from sb3_dcpu.persistence import atomic_write, read_model_zip, with_suffix
 from sb3_dcpu.policies import DCPUPolicy, MlpPolicy
-from sb3_dcpu.rollouts import ModelBuffer, RolloutLength, max_rollout_length, rollout_length_at
+from sb3_dcpu.rollouts import ModelBuffer, RolloutLength, rollout_length_at
 from sb3_dcpu.trust_regions import TrustRegion, TrustRegionSpec, make_trust_region
 
 SelfDCPU = TypeVar("SelfDCPU", bound="DCPU")
@@ -489,7 +489,9 @@ class DCPU(OffPolicyAlgorithm):
         )
         if self.inner_optimizer == "sac":
             obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
-            capacity = self.rollout_batch_size * max_rollout_length(self.rollout_length) * self.model_buffer_iterations
+            # Sized for the length now; each procedure resizes it to the length of its iteration.
+            length = rollout_length_at(self.rollout_length, self.num_timesteps)
+            capacity = self.rollout_batch_size * length * self.model_buffer_iterations
             buffer = ModelBuffer(capacity, obs_dim, action_dim + policy.hallucination_dim, self.device)
             critic, target = (policy.critic_q, policy.critic_q_target) if local else (policy.critic, policy.critic_target)
             return ConstrainedSAC(
@@ -582,6 +584,8 @@ class DCPU(OffPolicyAlgorithm):
                 "DCPU does not support VecNormalize: its dynamics model normalizes its own inputs and targets. "
                 "Train on the unwrapped VecEnv (rl-zoo: normalize: false)."
             )
+        if reset_num_timesteps:  # the step count restarts at 0: a fit made at an older count is due now
+            self._last_model_fit_step = None
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
@@ -856,11 +860,13 @@ class DCPU(OffPolicyAlgorithm):
         :return: The width of the ensemble's confidence set along the procedure's rollouts (omega).
         """
         model_env = self._model_env(mode, member)
+        length = rollout_length_at(self.rollout_length, self.num_timesteps)
         procedure = Procedure(
             model_env,
             self._sample_real,
             self.rollout_batch_size,
-            rollout_length_at(self.rollout_length, self.num_timesteps),
+            length,
+            self.rollout_batch_size * length * self.model_buffer_iterations,
             gradient_steps,
             batch_size,
             self.logger,

@@ -52,6 +52,28 @@ class ModelBuffer:
         self.pos = 0
         self.size = 0
 
+    def resize(self, capacity: int) -> None:
+        """
+        Hold at most ``capacity`` transitions from now on, keeping the newest of those held: a
+        buffer sized for a number of iterations of rollouts follows the rollout length's schedule
+        (MBPO reallocates its model pool as the length grows).
+
+        :param capacity: The new maximum number of transitions.
+        """
+        if capacity == self.capacity:
+            return
+        # Oldest to newest: the ring starts at pos once it has wrapped, at 0 before.
+        order = (self.pos - self.size + th.arange(self.size, device=self.observations.device)) % self.capacity
+        keep = order[max(self.size - capacity, 0) :]
+        for name in ("observations", "actions", "next_observations", "rewards", "dones"):
+            old = getattr(self, name)
+            new = old.new_zeros(capacity, old.shape[1])
+            new[: keep.numel()] = old[keep]
+            setattr(self, name, new)
+        self.capacity = capacity
+        self.size = keep.numel()
+        self.pos = self.size % capacity
+
     def sample(self, batch_size: int) -> ReplayBufferSamples:
         if self.size == 0:
             raise RuntimeError("The model buffer is empty: generate model rollouts before sampling it.")
@@ -79,11 +101,6 @@ def rollout_length_at(schedule: RolloutLength, num_timesteps: int) -> int:
     start, end, low, high = schedule
     fraction = min(max((num_timesteps - start) / max(end - start, 1), 0.0), 1.0)
     return int(round(low + fraction * (high - low)))
-
-
-def max_rollout_length(schedule: RolloutLength) -> int:
-    """The longest rollout ``schedule`` asks for (what a model buffer must make room for)."""
-    return schedule if isinstance(schedule, int) else max(schedule[2:])
 
 
 class Rollouts(NamedTuple):

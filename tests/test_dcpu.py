@@ -525,6 +525,28 @@ def test_termination_fn_is_chosen_from_the_env_id(tiny_kwargs, env_id, expected)
     assert getattr(model.termination_fn, "__name__", None) == expected
 
 
+def test_the_model_buffers_hold_their_iterations_of_rollouts_at_the_scheduled_length(tiny_kwargs):
+    # Iterations at steps 75, 100, ..., 200 roll out 1, 1, 2, 2, 2, 2 steps from 32 states each.
+    schedule = (0, 1000, 1, 5)
+    model = make_model(tiny_kwargs, rollout_length=schedule, model_buffer_iterations=2)
+    model.learn(200)
+    rows = tiny_kwargs["rollout_batch_size"] * 2  # Pendulum never terminates: every rollout runs its 2 steps
+    for buffer in (model.local_buffer, model.conservative_buffer):
+        assert (buffer.capacity, buffer.size) == (rows * 2, rows * 2)  # two iterations, not two of the longest
+
+
+def test_learning_from_step_zero_again_refits_a_loaded_model(tiny_kwargs, tmp_path):
+    model = make_model(tiny_kwargs)
+    model.learn(150)
+    model.save(tmp_path / "model")
+    loaded = DCPU.load(tmp_path / "model", env=ENV_ID)
+    fits = []
+    fit = loaded._fit_dynamics
+    loaded._fit_dynamics = lambda **kwargs: (fits.append(loaded.num_timesteps), fit(**kwargs))
+    loaded.learn(150, reset_num_timesteps=True)  # rl_zoo3's --trained-agent continues this way
+    assert fits and fits[0] <= 100  # the fit made at step 150 of the first run is not taken as recent
+
+
 def test_main_entry_point(capsys):
     from sb3_dcpu.__main__ import main
 

@@ -222,3 +222,28 @@ def test_predicted_states_are_clipped_to_the_real_range():
     with th.no_grad():
         step = ModelEnv(model).step(obs * 100, th.rand(200, 1))
     assert (step.next_obs >= model.obs_low).all() and (step.next_obs <= model.obs_high).all()
+
+
+def _held(buffer: ModelBuffer) -> th.Tensor:
+    """The observations a buffer holds, oldest first."""
+    return buffer.observations[(buffer.pos - buffer.size + th.arange(buffer.size)) % buffer.capacity, 0]
+
+
+@pytest.mark.parametrize("added", [5, 12])  # before and after the ring wraps
+@pytest.mark.parametrize("capacity", [3, 8, 20])  # fewer than held, as many as before, more
+def test_a_resized_model_buffer_keeps_its_newest_transitions(added, capacity):
+    buffer = ModelBuffer(8, 1, 1, th.device("cpu"))
+
+    def add(i: int) -> None:
+        value = th.full((1, 1), float(i))
+        buffer.add(value, value, value, value, th.zeros(1))
+
+    for i in range(added):
+        add(i)
+    buffer.resize(capacity)
+    held = min(added, 8, capacity)
+    assert buffer.capacity == capacity
+    assert th.equal(_held(buffer), th.arange(added - held, added, dtype=th.float32))
+    for i in range(added, added + capacity):  # then it fills and overwrites as a buffer of that capacity
+        add(i)
+    assert th.equal(_held(buffer), th.arange(added, added + capacity, dtype=th.float32))

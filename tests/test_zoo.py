@@ -163,6 +163,19 @@ def test_the_loaders_read_the_packaged_file(tmp_path, monkeypatch):
     assert zoo_argv[-2:] == ["--conf-file", str(tmp_path / "dcpu.yml")]
 
 
+def test_the_main_job_makes_its_envs_with_the_entrys_env_kwargs(monkeypatch):
+    horizons = []
+
+    def evaluate(model, env, **kwargs):
+        horizons.extend([model.get_env().envs[0].spec.max_episode_steps, env.spec.max_episode_steps])
+        return 0.0, 0.0
+
+    monkeypatch.setattr(main_job, "evaluate_policy", evaluate)
+    main_job.main(["--env", "Pusher-v5", "--timesteps", "1", "--eval-episodes", "1"])
+    assert horizons == [150, 150]  # the entry's horizon, the paper's; gymnasium's is 100
+    assert main_job.make_env("Pendulum-v1").spec.max_episode_steps == 200  # an entry without env_kwargs
+
+
 def test_a_wheel_holds_the_hyperparameter_file(tmp_path):
     source = tmp_path / "source"
     source.mkdir()

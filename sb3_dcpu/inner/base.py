@@ -38,6 +38,8 @@ class Procedure:
     rollout_batch_size: int
     rollout_length: int
     """The model rollout length now (the Dyna back ends'; BPTT and MPC have horizons of their own)."""
+    model_buffer_capacity: int
+    """The transitions a Dyna back end's model buffer holds now: its iterations of rollouts at this length."""
     gradient_steps: int
     batch_size: int
     logger: Logger

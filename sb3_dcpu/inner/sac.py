@@ -83,6 +83,7 @@ class ConstrainedSAC(EntropyRegularized):
 
     def improve(self, procedure: Procedure) -> Improvement:
         """Dyna: branched rollouts into the model buffer, then SAC updates on batches mixing real data."""
+        self.buffer.resize(procedure.model_buffer_capacity)
         rollouts = self._rollouts(procedure, procedure.rollout_length, self.buffer)
         with procedure.timed(f"{self.name}_updates"):
             sample = self.batch_sampler(procedure.sample_real, procedure.batch_size)

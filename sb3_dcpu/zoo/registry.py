@@ -54,12 +54,21 @@ def algorithm_kwargs(entry: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def zoo_entry(path: Traversable, env_id: str) -> dict[str, Any] | None:
-    """The algorithm's keyword arguments a zoo YAML file gives for ``env_id`` (``None`` if it has no entry)."""
+def _entries(path: Traversable) -> dict[str, Any]:
     import yaml
 
-    entries = yaml.safe_load(path.read_text())
+    return yaml.safe_load(path.read_text())
+
+
+def zoo_entry(path: Traversable, env_id: str) -> dict[str, Any] | None:
+    """The algorithm's keyword arguments a zoo YAML file gives for ``env_id`` (``None`` if it has no entry)."""
+    entries = _entries(path)
     return algorithm_kwargs(entries[env_id]) if env_id in entries else None
+
+
+def zoo_env_kwargs(path: Traversable, env_id: str) -> dict[str, Any]:
+    """The keyword arguments of ``gym.make`` a zoo YAML file gives for ``env_id`` (its ``env_kwargs``; ``{}`` if none)."""
+    return dict(_entries(path).get(env_id, {}).get("env_kwargs") or {})
 
 
 def register_with_zoo(inference: bool = False) -> None:
