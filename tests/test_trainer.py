@@ -77,6 +77,19 @@ def test_a_fixed_holdout_is_never_trained_on(transitions):
     assert stats[1].holdout_loss > 100 * stats[0].holdout_loss
 
 
+def test_a_member_no_epoch_improves_ends_the_fit_as_it_began(transitions):
+    data = transitions(600)
+    holdout = th.arange(600) % 5 == 0
+    trainer = ModelTrainer(_ensemble(), max_epochs=3, patience=2)
+    trainer.fit(*data, holdout=holdout)
+    warm = {name: param.detach().clone() for name, param in trainer.model.named_parameters()}
+    poisoned = data[2].clone()
+    poisoned[holdout] += 100.0  # no training on the clean rows moves this holdout's error by 1%
+    stats = trainer.fit(data[0], data[1], poisoned, data[3], holdout=holdout)
+    assert stats.stopped_early and stats.steps > 0
+    assert all(th.equal(param, warm[name]) for name, param in trainer.model.named_parameters())
+
+
 def test_held_out_transitions_past_the_cap_are_trained_on(transitions):
     data = transitions(600)
     holdout = th.arange(600) % 5 == 0  # 120 held out, capped at 50

@@ -46,11 +46,14 @@ class ModelTrainer:
     """
     Fits a dynamics ensemble on real transitions, warm-started from its current weights.
 
-    Each member keeps the weights of its best holdout epoch; training stops after ``patience``
-    epochs without a 1% improvement of any member, or when ``max_epochs`` or ``max_steps`` is
-    spent; the ``num_elites`` members with the lowest holdout MSE become the elites. A fit reads
-    and writes only the ensemble and the optimizer the trainer holds, so a deep copy of the
-    trainer fits a copy of the ensemble (in another thread, say) while the original predicts.
+    Each member keeps the weights of its best holdout epoch, its warm start counted as epoch 0:
+    a member that no epoch improves by 1% ends the fit as it began (MBPO's code keeps each
+    member's best epoch of the fit, mbrl-lib the last epoch when none improves). Training stops
+    after ``patience`` epochs without a 1% improvement of any member, or when ``max_epochs`` or
+    ``max_steps`` is spent; the ``num_elites`` members with the lowest holdout MSE become the
+    elites. A fit reads and writes only the ensemble and the optimizer the trainer holds, so a
+    deep copy of the trainer fits a copy of the ensemble (in another thread, say) while the
+    original predicts.
 
     :param model: The ensemble it fits.
     :param learning_rate: Adam learning rate.
