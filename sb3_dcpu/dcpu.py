@@ -490,9 +490,7 @@ class DCPU(OffPolicyAlgorithm):
         if self.inner_optimizer == "sac":
             obs_dim = int(self.observation_space.shape[0])  # type: ignore[index]
             # Sized for the length now; each procedure resizes it to the length of its iteration.
-            length = rollout_length_at(self.rollout_length, self.num_timesteps)
-            capacity = self.rollout_batch_size * length * self.model_buffer_iterations
-            buffer = ModelBuffer(capacity, obs_dim, action_dim + policy.hallucination_dim, self.device)
+            buffer = ModelBuffer(self._model_buffer_capacity(), obs_dim, action_dim + policy.hallucination_dim, self.device)
             critic, target = (policy.critic_q, policy.critic_q_target) if local else (policy.critic, policy.critic_target)
             return ConstrainedSAC(
                 name, actor, reference, critic, target, trust_region, gamma=self.gamma, tau=self.tau, buffer=buffer,
@@ -850,6 +848,11 @@ class DCPU(OffPolicyAlgorithm):
             beta=self.ofu_beta,
         )
 
+    def _model_buffer_capacity(self) -> int:
+        """The transitions a model buffer holds now: ``model_buffer_iterations`` iterations of rollouts at today's length."""
+        length = rollout_length_at(self.rollout_length, self.num_timesteps)
+        return self.rollout_batch_size * length * self.model_buffer_iterations
+
     def _improve(
         self, learner: InnerOptimizer, mode: str, gradient_steps: int, batch_size: int, member: int | None = None
     ) -> float:
@@ -860,13 +863,12 @@ class DCPU(OffPolicyAlgorithm):
         :return: The width of the ensemble's confidence set along the procedure's rollouts (omega).
         """
         model_env = self._model_env(mode, member)
-        length = rollout_length_at(self.rollout_length, self.num_timesteps)
         procedure = Procedure(
             model_env,
             self._sample_real,
             self.rollout_batch_size,
-            length,
-            self.rollout_batch_size * length * self.model_buffer_iterations,
+            rollout_length_at(self.rollout_length, self.num_timesteps),
+            self._model_buffer_capacity(),
             gradient_steps,
             batch_size,
             self.logger,
