@@ -27,7 +27,7 @@ CODE = (
     "sb3_dcpu",
     "zoo_hyperparams",
     "benchmarks/*.py",
-    *(f":(exclude)benchmarks/{name}.py" for name in ("report", "headline", "goals", "curves")),
+    *(f":(exclude)benchmarks/{name}.py" for name in ("report", "headline", "goals", "curves", "carry")),
 )
 _PACKAGES = ("sb3-dcpu", "stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", "numpy")
 

@@ -445,7 +445,10 @@ result file (`--append`) only at the code version its runs were made at: a diges
 Files written before that rule may mix the commits their footers list.
 Experiments whose results are still to come (runs longer than a sitting, grown a seed at a
 time) wait in `benchmarks/experiments/planned/`, and move up beside the others when their
-first runs land.
+first runs land. Their checkpoints cross from one sitting's machine to the next in git:
+`python -m benchmarks.carry pack CKPT` copies each run's newest save into
+`benchmarks/sittings/` (compacted, checked to restore), `unpack CKPT` writes it back for
+`--resume`.
 
 """
 

@@ -18,9 +18,11 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.save_util import load_from_pkl
 
 from benchmarks import (
+    carry,
     common,
     curves,
     fingerprint,
@@ -619,6 +621,71 @@ def test_a_run_killed_while_it_saves_resumes_from_its_previous_save(tmp_path: Pa
     # Starting afresh over a saved run would lose it: refused before any run, --resume named.
     with pytest.raises(ValueError, match="holds a saved run: pass --resume"):
         sample_efficiency.main(argv)
+
+
+@pytest.mark.parametrize("filled", [7, 10, 23])  # part-filled, just full, wrapped around
+@pytest.mark.parametrize("optimize_memory_usage", [False, True])
+def test_a_compact_replay_buffer_expands_to_the_saved_one(filled: int, optimize_memory_usage: bool) -> None:
+    obs_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float64)
+    action_space = gym.spaces.Box(-1.0, 1.0, (2,))
+    # SB3 takes no timeouts with optimize_memory_usage.
+    kwargs = {"optimize_memory_usage": True, "handle_timeout_termination": False} if optimize_memory_usage else {}
+    buffer = ReplayBuffer(10, obs_space, action_space, **kwargs)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(1, 3))
+    for step in range(filled):
+        done = step % 4 == 3  # an episode's last row: its next observation is not the next row's observation
+        nxt = rng.normal(size=(1, 3))
+        buffer.add(obs, nxt, rng.uniform(-1, 1, (1, 2)), np.array([step]), np.array([done]), [{"TimeLimit.truncated": done}])
+        obs = rng.normal(size=(1, 3)) if done else nxt
+    packed = carry.compact(buffer)
+    assert carry._differences(buffer, carry.expand(packed)) == []
+    rows = min(filled, 10)
+    assert len(packed["state"]["actions"]) == rows
+    if not optimize_memory_usage:  # (with it, the row past the filled ones holds the newest next observation)
+        assert len(packed["state"]["observations"]) == rows
+        # Only the episodes' last rows and the newest row (its successor is not stored) keep theirs.
+        newest = (buffer.pos - 1) % 10
+        expected = [i for i in range(rows - 1) if not buffer.dones[i, 0] and i != newest]
+        assert packed["successors"].tolist() == expected
+        assert len(packed["state"]["next_observations"]) == rows - len(expected) < rows
+
+
+def test_a_run_carried_through_git_resumes_as_from_its_own_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    argv = ["--env", "Pendulum-v1", "--algos", f"dcpu:{TINY_DCPU}", "--seeds", "0", "--steps", "150"]
+    argv += ["--eval-freq", "50", "--eval-episodes", "1", "--experiment", "carried", "--checkpoint-freq", "50"]
+    original = sample_efficiency.EvalEvery._on_step
+
+    def killed_at_125(self):
+        original(self)
+        if self.num_timesteps == 125:
+            raise KeyboardInterrupt
+        return True
+
+    monkeypatch.setattr(sample_efficiency.EvalEvery, "_on_step", killed_at_125)
+    with pytest.raises(KeyboardInterrupt):
+        sample_efficiency.main([*argv, "--out-dir", str(tmp_path), "--checkpoint-dir", str(tmp_path / "here")])
+    monkeypatch.setattr(sample_efficiency.EvalEvery, "_on_step", original)
+    sittings = tmp_path / "sittings"
+    (packed,) = carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)])
+    assert sorted(p.name for p in packed.rglob("*") if p.is_file()) == ["curve.json", "model.zip", "replay_buffer.xz"]
+    # The next machine has the copy only.
+    (unpacked,) = carry.main(["unpack", str(tmp_path / "there"), "--sittings", str(sittings)])
+    assert carry.main(["unpack", str(tmp_path / "there"), "--sittings", str(sittings)]) == []  # as new: left alone
+    resumed = {}
+    for machine in ("here", "there"):
+        out = ["--out-dir", str(tmp_path / machine), "--checkpoint-dir", str(tmp_path / machine), "--resume"]
+        (run,) = sample_efficiency.main([*argv, *out])["runs"]
+        resumed[machine] = [(p["steps"], p["return"]) for p in run["points"]], run["resumed_at"]
+    assert resumed["there"] == resumed["here"] and resumed["here"][1] == [100]
+    # A copy that would not restore the buffer is refused, and the one committed before stays.
+    carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)])
+    before = (packed / "step_150" / "replay_buffer.xz").read_bytes()
+    compact = carry.compact
+    monkeypatch.setattr(carry, "compact", lambda buffer: {**compact(buffer), "trimmed": {}})
+    with pytest.raises(ValueError, match="compact copy differs in"):
+        carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)])
+    assert (packed / "step_150" / "replay_buffer.xz").read_bytes() == before
 
 
 def test_a_run_that_ended_past_its_budget_resumes_without_training(tmp_path: Path) -> None:

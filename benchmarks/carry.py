@@ -1,0 +1,186 @@
+"""
+Carry the checkpoints of runs longer than a sitting to the next machine, through git.
+
+``--checkpoint-dir`` lies outside git, and the next sitting may start on a new machine with
+nothing but a clone of ``main``: a 100,000-step run that needs three sittings would never end.
+
+    python -m benchmarks.carry pack CKPT      # at the end of a sitting, then commit benchmarks/sittings/
+    python -m benchmarks.carry unpack CKPT    # at the start of the next, then --resume as before
+
+``pack`` copies the newest save of every run under ``CKPT`` (each folder with a ``curve.json``
+of :class:`benchmarks.sample_efficiency.Checkpoint`) into ``benchmarks/sittings/``, in the
+same folders, small enough to commit: the replay buffer without its unfilled rows and without
+the next observations that are the following row's observation, compressed
+(``replay_buffer.xz``). The buffer it writes is read back and compared with the saved one,
+array for array, before it replaces the older copy. ``unpack`` writes the files back as
+``--resume`` reads them, the replay buffer equal to the saved one; a run whose save under
+``CKPT`` is as new or newer is left alone. A finished run's copy is deleted with
+``git rm -r``, once its record is in ``benchmarks/results/``.
+"""
+
+import argparse
+import json
+import lzma
+import pickle
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+
+from benchmarks.common import replace_atomically
+
+SITTINGS = Path(__file__).parent / "sittings"
+
+
+def _rows(buffer: ReplayBuffer) -> int:
+    return buffer.buffer_size if buffer.full else buffer.pos
+
+
+def compact(buffer: ReplayBuffer) -> dict[str, Any]:
+    """
+    ``buffer``'s state without what :func:`expand` can restore exactly: the rows past the
+    filled ones where they all hold one value (as allocated), and each next observation equal
+    to the observation of the row after it (all but an episode's last, in a buffer of one env).
+
+    :param buffer: The replay buffer (array observations; other attributes are kept whole).
+    """
+    state = dict(vars(buffer))
+    rows, trimmed = _rows(buffer), {}
+    for name, value in state.items():
+        if isinstance(value, np.ndarray) and value.shape[:1] == (buffer.buffer_size,):
+            tail = value[rows:]
+            if tail.size == 0 or (tail == tail.flat[0]).all():
+                trimmed[name] = tail.flat[0] if tail.size else None
+                state[name] = value[:rows].copy()
+    successors = None
+    if {"observations", "next_observations"} <= trimmed.keys() and rows > 1:
+        obs, nxt = state["observations"], state["next_observations"]
+        same = np.all((nxt[:-1] == obs[1:]).reshape(rows - 1, -1), axis=1)
+        successors = np.flatnonzero(same)
+        state["next_observations"] = np.delete(nxt, successors, axis=0)
+    return {"class": type(buffer), "state": state, "trimmed": trimmed, "successors": successors}
+
+
+def expand(packed: dict[str, Any]) -> ReplayBuffer:
+    """The replay buffer :func:`compact` was given."""
+    state = dict(packed["state"])
+    successors = packed["successors"]
+    if successors is not None:
+        obs, kept = state["observations"], state["next_observations"]
+        nxt = np.empty_like(obs)
+        others = np.setdiff1d(np.arange(len(obs)), successors, assume_unique=True)
+        nxt[successors], nxt[others] = obs[successors + 1], kept
+        state["next_observations"] = nxt
+    for name, fill in packed["trimmed"].items():
+        value = state[name]
+        full = np.full((state["buffer_size"], *value.shape[1:]), 0 if fill is None else fill, dtype=value.dtype)
+        full[: len(value)] = value
+        state[name] = full
+    buffer = packed["class"].__new__(packed["class"])
+    buffer.__dict__.update(state)
+    return buffer
+
+
+def _differences(saved: ReplayBuffer, restored: ReplayBuffer) -> list[str]:
+    names = set(vars(saved)) | set(vars(restored))
+    differ = []
+    for name in sorted(names):
+        a, b = getattr(saved, name, None), getattr(restored, name, None)
+        if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+            same = isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b)
+        else:
+            same = type(a) is type(b) and (a == b or repr(a) == repr(b))
+        if not same:
+            differ.append(name)
+    return differ
+
+
+def _runs(root: Path) -> list[Path]:
+    """The run folders under ``root``: those with a ``curve.json``."""
+    # A pack killed mid-copy leaves its staging folder (``<run>.tmp``): not a run.
+    return sorted(path.parent for path in root.rglob("curve.json") if not path.parent.name.endswith(".tmp"))
+
+
+def _steps(run: Path) -> int:
+    return json.loads((run / "curve.json").read_text())["steps"]
+
+
+def pack_run(run: Path, to: Path) -> Path:
+    """
+    Copy ``run``'s newest save into ``to`` (its replay buffer compacted), replacing what
+    ``to`` held.
+
+    :param run: A run folder of ``--checkpoint-dir``.
+    :param to: The folder its copy goes to.
+    """
+    curve = json.loads((run / "curve.json").read_text())
+    save = run / curve["folder"]
+    buffer = load_from_pkl(save / "replay_buffer.pkl")
+    data = lzma.compress(pickle.dumps(compact(buffer), protocol=pickle.HIGHEST_PROTOCOL), preset=6)
+    differ = _differences(buffer, expand(pickle.loads(lzma.decompress(data))))
+    if differ:
+        raise ValueError(f"{save}: its replay buffer's compact copy differs in {', '.join(differ)}; nothing was written.")
+    staging = to.with_name(to.name + ".tmp")
+    shutil.rmtree(staging, ignore_errors=True)
+    (staging / save.name).mkdir(parents=True)
+    shutil.copy2(save / "model.zip", staging / save.name / "model.zip")
+    (staging / save.name / "replay_buffer.xz").write_bytes(data)
+    shutil.copy2(run / "curve.json", staging / "curve.json")
+    shutil.rmtree(to, ignore_errors=True)
+    staging.rename(to)
+    return to
+
+
+def unpack_run(copy: Path, run: Path) -> bool:
+    """
+    Write ``copy`` (from :func:`pack_run`) back into ``run`` as ``--resume`` reads it, unless
+    ``run`` holds a save as new or newer; ``True`` if it was written.
+
+    :param copy: A run's folder under ``benchmarks/sittings/``.
+    :param run: The run's folder under ``--checkpoint-dir``.
+    """
+    if (run / "curve.json").exists() and _steps(run) >= _steps(copy):
+        return False
+    curve = json.loads((copy / "curve.json").read_text())
+    save = run / curve["folder"]
+    save.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(copy / curve["folder"] / "model.zip", save / "model.zip")
+    buffer = expand(pickle.loads(lzma.decompress((copy / curve["folder"] / "replay_buffer.xz").read_bytes())))
+    save_to_pkl(save / "replay_buffer.pkl", buffer)
+    # curve.json last, as Checkpoint.save writes it: it names a whole save or none.
+    replace_atomically(run / "curve.json", lambda tmp: shutil.copy2(copy / "curve.json", tmp))
+    return True
+
+
+def main(argv: list[str] | None = None) -> list[Path]:
+    parser = argparse.ArgumentParser(description=__doc__.strip().split("\n\n")[0])
+    parser.add_argument("action", choices=("pack", "unpack"))
+    parser.add_argument("checkpoint_dir", type=Path, help="the runs' --checkpoint-dir")
+    parser.add_argument("--sittings", type=Path, default=SITTINGS, help="where the copies are (default: %(default)s)")
+    args = parser.parse_args(argv)
+    if args.action == "pack":
+        runs = _runs(args.checkpoint_dir)
+        if not runs:
+            parser.error(f"{args.checkpoint_dir} holds no run (no curve.json under it): nothing to pack")
+        done = [pack_run(run, args.sittings / run.relative_to(args.checkpoint_dir)) for run in runs]
+    else:
+        copies = _runs(args.sittings)
+        if not copies:
+            parser.error(f"{args.sittings} holds no run (no curve.json under it): nothing to unpack")
+        done = [
+            args.checkpoint_dir / copy.relative_to(args.sittings)
+            for copy in copies
+            if unpack_run(copy, args.checkpoint_dir / copy.relative_to(args.sittings))
+        ]
+    for path in done:
+        print(f"{args.action}ed {path} at {_steps(path)} steps")
+    if args.action == "unpack" and len(done) < len(copies):
+        print(f"{len(copies) - len(done)} run(s) left alone: {args.checkpoint_dir} holds saves as new or newer")
+    return done
+
+
+if __name__ == "__main__":
+    main()
