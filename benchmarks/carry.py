@@ -7,7 +7,8 @@ nothing but a clone of ``main``: a 100,000-step run that needs three sittings wo
     python -m benchmarks.carry pack CKPT      # at the end of a sitting, then commit benchmarks/sittings/
     python -m benchmarks.carry unpack CKPT    # at the start of the next, then --resume as before
 
-``pack`` copies the newest save of every run under ``CKPT`` (each folder with a ``curve.json``
+``pack`` (once the runs have stopped: a run saving meanwhile deletes the save being read)
+copies the newest save of every run under ``CKPT`` (each folder with a ``curve.json``
 of :class:`benchmarks.sample_efficiency.Checkpoint`) into ``benchmarks/sittings/``, in the
 same folders, small enough to commit: the replay buffer without its unfilled rows and without
 the next observations that are the following row's observation, compressed
