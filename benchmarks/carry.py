@@ -15,7 +15,7 @@ the next observations that are the following row's observation, compressed
 (``replay_buffer.xz``). The buffer it writes is read back and compared with the saved one,
 array for array, before it replaces the older copy. ``unpack`` writes the files back as
 ``--resume`` reads them, the replay buffer equal to the saved one; a run whose save under
-``CKPT`` is as new or newer is left alone. A finished run's copy is deleted with
+``CKPT`` is as new or newer is left alone, as ``pack`` leaves a copy as new or newer. A finished run's copy is deleted with
 ``git rm -r``, once its record is in ``benchmarks/results/``.
 """
 
@@ -40,9 +40,14 @@ def _rows(buffer: ReplayBuffer) -> int:
     return buffer.buffer_size if buffer.full else buffer.pos
 
 
+def _bytes(value: np.ndarray, per: int) -> np.ndarray:
+    """``value``'s bytes, ``per`` bytes a row: equal rows are equal bit for bit (-0.0 is not 0.0, NaN is NaN)."""
+    return np.ascontiguousarray(value).view(np.uint8).reshape(-1, per)
+
+
 def compact(buffer: ReplayBuffer) -> dict[str, Any]:
     """
-    ``buffer``'s state without what :func:`expand` can restore exactly: the rows past the
+    ``buffer``'s state without what :func:`expand` can restore bit for bit: the rows past the
     filled ones where they all hold one value (as allocated), and each next observation equal
     to the observation of the row after it (all but an episode's last, in a buffer of one env).
 
@@ -52,15 +57,15 @@ def compact(buffer: ReplayBuffer) -> dict[str, Any]:
     rows, trimmed = _rows(buffer), {}
     for name, value in state.items():
         if isinstance(value, np.ndarray) and value.shape[:1] == (buffer.buffer_size,):
-            tail = value[rows:]
-            if tail.size == 0 or (tail == tail.flat[0]).all():
-                trimmed[name] = tail.flat[0] if tail.size else None
+            tail = _bytes(value[rows:], value.itemsize)
+            if tail.size == 0 or (tail == tail[0]).all():
+                trimmed[name] = value[rows:].flat[0] if tail.size else None
                 state[name] = value[:rows].copy()
     successors = None
     if {"observations", "next_observations"} <= trimmed.keys() and rows > 1:
         obs, nxt = state["observations"], state["next_observations"]
-        same = np.all((nxt[:-1] == obs[1:]).reshape(rows - 1, -1), axis=1)
-        successors = np.flatnonzero(same)
+        row = obs[0].nbytes
+        successors = np.flatnonzero(np.all(_bytes(nxt[:-1], row) == _bytes(obs[1:], row), axis=1))
         state["next_observations"] = np.delete(nxt, successors, axis=0)
     return {"class": type(buffer), "state": state, "trimmed": trimmed, "successors": successors}
 
@@ -91,7 +96,12 @@ def _differences(saved: ReplayBuffer, restored: ReplayBuffer) -> list[str]:
     for name in sorted(names):
         a, b = getattr(saved, name, None), getattr(restored, name, None)
         if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-            same = isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b)
+            same = (
+                isinstance(a, np.ndarray)
+                and isinstance(b, np.ndarray)
+                and (a.shape, a.dtype) == (b.shape, b.dtype)
+                and a.tobytes() == b.tobytes()
+            )
         else:
             same = type(a) is type(b) and (a == b or repr(a) == repr(b))
         if not same:
@@ -101,22 +111,24 @@ def _differences(saved: ReplayBuffer, restored: ReplayBuffer) -> list[str]:
 
 def _runs(root: Path) -> list[Path]:
     """The run folders under ``root``: those with a ``curve.json``."""
-    # A pack killed mid-copy leaves its staging folder (``<run>.tmp``): not a run.
-    return sorted(path.parent for path in root.rglob("curve.json") if not path.parent.name.endswith(".tmp"))
+    # A pack killed midway leaves its new copy or the old one beside the run's folder: not runs.
+    return sorted(path.parent for path in root.rglob("curve.json") if path.parent.suffix not in (".tmp", ".old"))
 
 
 def _steps(run: Path) -> int:
     return json.loads((run / "curve.json").read_text())["steps"]
 
 
-def pack_run(run: Path, to: Path) -> Path:
+def pack_run(run: Path, to: Path) -> bool:
     """
     Copy ``run``'s newest save into ``to`` (its replay buffer compacted), replacing what
-    ``to`` held.
+    ``to`` held, unless ``to`` holds a copy as new or newer; ``True`` if it was written.
 
     :param run: A run folder of ``--checkpoint-dir``.
     :param to: The folder its copy goes to.
     """
+    if (to / "curve.json").exists() and _steps(to) >= _steps(run):
+        return False
     curve = json.loads((run / "curve.json").read_text())
     save = run / curve["folder"]
     buffer = load_from_pkl(save / "replay_buffer.pkl")
@@ -124,15 +136,19 @@ def pack_run(run: Path, to: Path) -> Path:
     differ = _differences(buffer, expand(pickle.loads(lzma.decompress(data))))
     if differ:
         raise ValueError(f"{save}: its replay buffer's compact copy differs in {', '.join(differ)}; nothing was written.")
-    staging = to.with_name(to.name + ".tmp")
+    staging, old = to.with_name(to.name + ".tmp"), to.with_name(to.name + ".old")
     shutil.rmtree(staging, ignore_errors=True)
     (staging / save.name).mkdir(parents=True)
     shutil.copy2(save / "model.zip", staging / save.name / "model.zip")
     (staging / save.name / "replay_buffer.xz").write_bytes(data)
     shutil.copy2(run / "curve.json", staging / "curve.json")
-    shutil.rmtree(to, ignore_errors=True)
+    # Renames only, so that a kill at any moment leaves a whole copy, old or new, under a name _runs reads.
+    shutil.rmtree(old, ignore_errors=True)
+    if to.exists():
+        to.rename(old)
     staging.rename(to)
-    return to
+    shutil.rmtree(old, ignore_errors=True)
+    return True
 
 
 def unpack_run(copy: Path, run: Path) -> bool:
@@ -166,7 +182,11 @@ def main(argv: list[str] | None = None) -> list[Path]:
         runs = _runs(args.checkpoint_dir)
         if not runs:
             parser.error(f"{args.checkpoint_dir} holds no run (no curve.json under it): nothing to pack")
-        done = [pack_run(run, args.sittings / run.relative_to(args.checkpoint_dir)) for run in runs]
+        done = [
+            args.sittings / run.relative_to(args.checkpoint_dir)
+            for run in runs
+            if pack_run(run, args.sittings / run.relative_to(args.checkpoint_dir))
+        ]
     else:
         copies = _runs(args.sittings)
         if not copies:
@@ -178,8 +198,9 @@ def main(argv: list[str] | None = None) -> list[Path]:
         ]
     for path in done:
         print(f"{args.action}ed {path} at {_steps(path)} steps")
-    if args.action == "unpack" and len(done) < len(copies):
-        print(f"{len(copies) - len(done)} run(s) left alone: {args.checkpoint_dir} holds saves as new or newer")
+    sources, targets = (runs, args.sittings) if args.action == "pack" else (copies, args.checkpoint_dir)
+    if len(done) < len(sources):
+        print(f"{len(sources) - len(done)} run(s) left alone: {targets} holds copies as new or newer")
     return done
 
 

@@ -7,9 +7,11 @@ import itertools
 import json
 import math
 import re
+import shutil
 import subprocess
 import sys
 import types
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -623,32 +625,71 @@ def test_a_run_killed_while_it_saves_resumes_from_its_previous_save(tmp_path: Pa
         sample_efficiency.main(argv)
 
 
+def _filled_buffer(filled: int, n_envs: int = 1, **kwargs: Any) -> ReplayBuffer:
+    """A replay buffer of 10 rows, ``filled`` transitions added (episodes of 4 steps)."""
+    obs_space, action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float64), gym.spaces.Box(-1.0, 1.0, (2,))
+    buffer = ReplayBuffer(10, obs_space, action_space, n_envs=n_envs, **kwargs)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(n_envs, 3))
+    for step in range(filled):
+        done = np.arange(n_envs) + step % 4 == 3  # an episode's last row: its next observation is not the next row's
+        nxt = rng.normal(size=(n_envs, 3))
+        infos = [{"TimeLimit.truncated": d} for d in done]
+        buffer.add(obs, nxt, rng.uniform(-1, 1, (n_envs, 2)), np.full(n_envs, step), done, infos)
+        obs = np.where(done[:, None], rng.normal(size=(n_envs, 3)), nxt)
+    return buffer
+
+
 @pytest.mark.parametrize("filled", [7, 10, 23])  # part-filled, just full, wrapped around
+@pytest.mark.parametrize("n_envs", [1, 2])
 @pytest.mark.parametrize("optimize_memory_usage", [False, True])
-def test_a_compact_replay_buffer_expands_to_the_saved_one(filled: int, optimize_memory_usage: bool) -> None:
-    obs_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float64)
-    action_space = gym.spaces.Box(-1.0, 1.0, (2,))
+def test_a_compact_replay_buffer_expands_to_the_saved_one(filled: int, n_envs: int, optimize_memory_usage: bool) -> None:
     # SB3 takes no timeouts with optimize_memory_usage.
     kwargs = {"optimize_memory_usage": True, "handle_timeout_termination": False} if optimize_memory_usage else {}
-    buffer = ReplayBuffer(10, obs_space, action_space, **kwargs)
-    rng = np.random.default_rng(0)
-    obs = rng.normal(size=(1, 3))
-    for step in range(filled):
-        done = step % 4 == 3  # an episode's last row: its next observation is not the next row's observation
-        nxt = rng.normal(size=(1, 3))
-        buffer.add(obs, nxt, rng.uniform(-1, 1, (1, 2)), np.array([step]), np.array([done]), [{"TimeLimit.truncated": done}])
-        obs = rng.normal(size=(1, 3)) if done else nxt
+    buffer = _filled_buffer(filled, n_envs, **kwargs)
     packed = carry.compact(buffer)
     assert carry._differences(buffer, carry.expand(packed)) == []
-    rows = min(filled, 10)
+    rows = min(filled, buffer.buffer_size)  # (rows of n_envs transitions)
     assert len(packed["state"]["actions"]) == rows
     if not optimize_memory_usage:  # (with it, the row past the filled ones holds the newest next observation)
         assert len(packed["state"]["observations"]) == rows
         # Only the episodes' last rows and the newest row (its successor is not stored) keep theirs.
-        newest = (buffer.pos - 1) % 10
-        expected = [i for i in range(rows - 1) if not buffer.dones[i, 0] and i != newest]
+        newest = (buffer.pos - 1) % buffer.buffer_size
+        expected = [i for i in range(rows - 1) if not buffer.dones[i].any() and i != newest]
         assert packed["successors"].tolist() == expected
         assert len(packed["state"]["next_observations"]) == rows - len(expected) < rows
+
+
+def _set_first(name: str, value: float) -> Callable[[ReplayBuffer], None]:
+    return lambda buffer: getattr(buffer, name).flat.__setitem__(0, value)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda buffer: setattr(buffer, "observations", buffer.observations.astype(np.float32)),
+        _set_first("rewards", 0.5),
+        lambda buffer: buffer.actions.__setitem__((9, 0, 0), -0.0),  # an unfilled row, 0.0 as allocated
+        lambda buffer: setattr(buffer, "pos", buffer.pos + 1),
+        lambda buffer: delattr(buffer, "timeouts"),
+    ],
+    ids=["dtype", "value", "signed zero", "pos", "attribute"],
+)
+def test_a_changed_replay_buffer_is_told_from_the_saved_one(change: Callable[[ReplayBuffer], None]) -> None:
+    saved, other = _filled_buffer(7), _filled_buffer(7)
+    change(other)
+    assert carry._differences(saved, other) != []
+
+
+def test_a_compact_copy_keeps_what_compares_equal_but_is_another_value() -> None:
+    buffer = _filled_buffer(7)
+    buffer.next_observations[0, 0, 0], buffer.observations[1, 0, 0] = -0.0, 0.0  # equal, not the same bits
+    buffer.rewards[2, 0] = np.nan  # not equal to itself, the same bits
+    buffer.dones[9, 0] = 1.0  # an unfilled row that is not as allocated
+    restored = carry.expand(carry.compact(buffer))
+    assert carry._differences(buffer, restored) == []
+    assert np.signbit(restored.next_observations[0, 0, 0]) and np.isnan(restored.rewards[2, 0])
+    assert len(carry.compact(buffer)["state"]["dones"]) == 10  # kept whole
 
 
 def test_a_run_carried_through_git_resumes_as_from_its_own_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -669,6 +710,7 @@ def test_a_run_carried_through_git_resumes_as_from_its_own_checkpoint(tmp_path: 
     sittings = tmp_path / "sittings"
     (packed,) = carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)])
     assert sorted(p.name for p in packed.rglob("*") if p.is_file()) == ["curve.json", "model.zip", "replay_buffer.xz"]
+    shutil.copytree(sittings, tmp_path / "sittings_at_100")
     # The next machine has the copy only.
     (unpacked,) = carry.main(["unpack", str(tmp_path / "there"), "--sittings", str(sittings)])
     assert carry.main(["unpack", str(tmp_path / "there"), "--sittings", str(sittings)]) == []  # as new: left alone
@@ -678,14 +720,17 @@ def test_a_run_carried_through_git_resumes_as_from_its_own_checkpoint(tmp_path: 
         (run,) = sample_efficiency.main([*argv, *out])["runs"]
         resumed[machine] = [(p["steps"], p["return"]) for p in run["points"]], run["resumed_at"]
     assert resumed["there"] == resumed["here"] and resumed["here"][1] == [100]
-    # A copy that would not restore the buffer is refused, and the one committed before stays.
-    carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)])
-    before = (packed / "step_150" / "replay_buffer.xz").read_bytes()
+    # A machine that missed the newer copy does not pack its older save over it.
+    assert carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)]) == [packed]
+    carry.main(["unpack", str(tmp_path / "stale"), "--sittings", str(tmp_path / "sittings_at_100")])
+    assert carry.main(["pack", str(tmp_path / "stale"), "--sittings", str(sittings)]) == []
+    assert json.loads((packed / "curve.json").read_text())["steps"] == 150
+    # A copy that would not restore the buffer is refused before anything is written.
     compact = carry.compact
     monkeypatch.setattr(carry, "compact", lambda buffer: {**compact(buffer), "trimmed": {}})
     with pytest.raises(ValueError, match="compact copy differs in"):
-        carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)])
-    assert (packed / "step_150" / "replay_buffer.xz").read_bytes() == before
+        carry.main(["pack", str(tmp_path / "here"), "--sittings", str(tmp_path / "fresh")])
+    assert not (tmp_path / "fresh").exists()
 
 
 def test_a_run_that_ended_past_its_budget_resumes_without_training(tmp_path: Path) -> None:
