@@ -178,29 +178,18 @@ def main(argv: list[str] | None = None) -> list[Path]:
     parser.add_argument("checkpoint_dir", type=Path, help="the runs' --checkpoint-dir")
     parser.add_argument("--sittings", type=Path, default=SITTINGS, help="where the copies are (default: %(default)s)")
     args = parser.parse_args(argv)
-    if args.action == "pack":
-        runs = _runs(args.checkpoint_dir)
-        if not runs:
-            parser.error(f"{args.checkpoint_dir} holds no run (no curve.json under it): nothing to pack")
-        done = [
-            args.sittings / run.relative_to(args.checkpoint_dir)
-            for run in runs
-            if pack_run(run, args.sittings / run.relative_to(args.checkpoint_dir))
-        ]
-    else:
-        copies = _runs(args.sittings)
-        if not copies:
-            parser.error(f"{args.sittings} holds no run (no curve.json under it): nothing to unpack")
-        done = [
-            args.checkpoint_dir / copy.relative_to(args.sittings)
-            for copy in copies
-            if unpack_run(copy, args.checkpoint_dir / copy.relative_to(args.sittings))
-        ]
+    source, target, copy_run = {
+        "pack": (args.checkpoint_dir, args.sittings, pack_run),
+        "unpack": (args.sittings, args.checkpoint_dir, unpack_run),
+    }[args.action]
+    runs = _runs(source)
+    if not runs:
+        parser.error(f"{source} holds no run (no curve.json under it): nothing to {args.action}")
+    done = [target / run.relative_to(source) for run in runs if copy_run(run, target / run.relative_to(source))]
     for path in done:
         print(f"{args.action}ed {path} at {_steps(path)} steps")
-    sources, targets = (runs, args.sittings) if args.action == "pack" else (copies, args.checkpoint_dir)
-    if len(done) < len(sources):
-        print(f"{len(sources) - len(done)} run(s) left alone: {targets} holds copies as new or newer")
+    if len(done) < len(runs):
+        print(f"{len(runs) - len(done)} run(s) left alone: {target} holds copies as new or newer")
     return done
 
 
