@@ -1,11 +1,13 @@
 """The headline comparison: several tasks' sample-efficiency results in one table and one figure.
 
 Each system (a run's algorithm, with its spec's overrides other than ``steps``) gets a row at
-the headline budget, and another at each longer budget its runs went to (SAC at 500,000
-steps, say); each task a column. A cell is the median return over seeds at that budget, its
-range and the number of seeds, and the median real env steps per training second up to it.
-A seed counts once per system and task (its longest run), and only runs that reached the
-budget count for it, so a cell never mixes budgets.
+each headline budget where it has a return (mbrl-lib's MBPO at 20,000 steps, beside every
+other system there), and another at each longer budget runs went to (SAC at 500,000 steps,
+say); rows go by budget, so that systems at equal env steps are side by side; each task is a
+column. A cell is the median return over seeds at that budget, its range and the number of
+seeds, and the median real env steps per training second up to it. A seed counts once per
+system and task (its longest run), and only runs that reached the budget count for it, so a
+cell never mixes budgets.
 """
 
 from pathlib import Path
@@ -61,13 +63,13 @@ def _cell(points: list[dict[str, Any]]) -> str:
     return f"{np.median(returns):,.0f}{spread} ({len(points)}), {speed:.1f}/s"
 
 
-def headline_table(results: list[dict[str, Any]], budget: int) -> str:
+def headline_table(results: list[dict[str, Any]], budgets: list[int]) -> str:
     """
-    The table: one row per system and budget (``budget``, then each longer one its runs reached),
-    one column per env.
+    The table: one row per budget and system with a return there (each of ``budgets``, then each
+    longer one runs reached), one column per env.
 
     :param results: Sample-efficiency result files (``kind`` ``"sample_efficiency"``).
-    :param budget: The headline budget in real env steps; each run must have evaluated there to count.
+    :param budgets: The headline budgets in real env steps; each run must have evaluated there to count.
     """
     envs, systems, groups = _grouped(results)
     lines = [
@@ -77,14 +79,15 @@ def headline_table(results: list[dict[str, Any]], budget: int) -> str:
         "| system | budget (steps) | " + " | ".join(envs) + " |",
         "| --- | --- |" + " --- |" * len(envs),
     ]
-    for system in systems:
-        ends = {run["steps"] for env in envs for run in groups.get((system, env), []) if run["steps"] > budget}
-        for steps in [budget, *sorted(ends)]:
+    longer = {run["steps"] for runs in groups.values() for run in runs if run["steps"] > max(budgets)}
+    for steps in sorted({*budgets, *longer}):
+        for system in systems:
             cells = []
             for env in envs:
                 at = (_point_at(run, steps) for run in groups.get((system, env), []))
                 cells.append(_cell([point for point in at if point is not None]))
-            lines.append(f"| {system} | {steps:,} | " + " | ".join(cells) + " |")
+            if any(cell != "–" for cell in cells):
+                lines.append(f"| {system} | {steps:,} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

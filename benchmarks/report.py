@@ -5,8 +5,8 @@ of every ``benchmarks/results/*.json``, each with the commands, commits and mach
 produced it. ``--readme README.md --headline <experiment>`` also rewrites the part of the
 README between ``<!-- benchmarks:begin -->`` and ``<!-- benchmarks:end -->`` with that one
 experiment's table and figure; ``--headline`` with several experiments puts there instead
-their combined table, one column per task (``benchmarks/headline.py``), and its figure
-``results/headline.png``. Where the README has a ``<!-- speed:begin -->`` ... ``<!-- speed:end -->``
+their combined table, one column per task and rows at each ``--budget`` (``benchmarks/headline.py``),
+and its figure ``results/headline.png``. Where the README has a ``<!-- speed:begin -->`` ... ``<!-- speed:end -->``
 block, ``--readme`` fills it with the speed goals' table (``benchmarks/goals.py``).
 
 Sample-efficiency tables: per algorithm, the median over seeds (and the range) of the real
@@ -465,7 +465,11 @@ def main(argv: list[str] | None = None) -> str:
         help="with --readme: the experiment whose table goes there, or several to combine",
     )
     parser.add_argument(
-        "--budget", type=int, default=100_000, help="the combined table's budget in env steps (default: 100000)"
+        "--budget",
+        type=int,
+        nargs="+",
+        default=[100_000],
+        help="the combined table's budgets in env steps (default: 100000)",
     )
     args = parser.parse_args(argv)
     combined = len(args.headline or []) > 1
@@ -500,7 +504,7 @@ def headline_results(results_dir: Path, stems: list[str]) -> list[dict[str, Any]
 
 
 def combined_headline(
-    results_dir: Path, stems: list[str], results: list[dict[str, Any]], budget: int, relative_to: Path
+    results_dir: Path, stems: list[str], results: list[dict[str, Any]], budgets: list[int], relative_to: Path
 ) -> str:
     """The combined table of several experiments' result files, its footer and its figure (written beside them)."""
     footers = []
@@ -509,7 +513,7 @@ def combined_headline(
         footers.append(f"`{stem}.json` {', '.join(sorted({_at_commit(inv) for inv in invocations}))} on {where}")
     link = os.path.relpath(headline_plot(results, results_dir / "headline.png"), relative_to)
     return (
-        f"{headline_table(results, budget)}\n\n<sub>From {'; '.join(footers)}; the commands are on the benchmarks page.</sub>"
+        f"{headline_table(results, budgets)}\n\n<sub>From {'; '.join(footers)}; the commands are on the benchmarks page.</sub>"
         f"\n\n![Return against env steps and training hours, per task]({link})"
     )
 

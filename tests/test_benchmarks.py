@@ -1012,7 +1012,7 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
     # DCPU's variants run the class DCPU too: each is a system of its own, named by its spec.
     variants = _curve_result("Hopper", [("DCPU", 0, [0, 3, 60], 0.1), ("DCPU", 0, [0, 4, 70], 0.1)])
     variants["runs"][0]["label"], variants["runs"][1]["label"] = "greedy", "mbpo-like"
-    table = headline_table([cheetah_short, cheetah_long, hopper, variants], budget=200)
+    table = headline_table([cheetah_short, cheetah_long, hopper, variants], budgets=[200])
     rows = {tuple(cell.strip() for cell in line.split("|")[1:3]): line.split("|")[3:-1] for line in table.splitlines()[4:]}
     assert table.splitlines()[2] == "| system | budget (steps) | Cheetah | Hopper |"
     assert [cell.strip() for cell in rows["SAC", "200"]] == ["11 [10 – 12] (2), 75.0/s", "–"]
@@ -1023,6 +1023,16 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
     assert [cell.strip() for cell in rows["greedy", "200"]] == ["–", "60 (1), 10.0/s"]
     assert [cell.strip() for cell in rows["mbpo-like", "200"]] == ["–", "70 (1), 10.0/s"]
     assert len(rows) == 6
+    # A system that stopped short of the budget (mbrl-lib's MBPO) has a row at an earlier budget
+    # alone, beside every system that evaluated there; rows go by budget, then by system.
+    mbpo = _curve_result("Cheetah", [("MBPO", 0, [0, 8], 0.5), ("MBPO", 1, [0, 6], 0.5)])
+    short_budgets = headline_table([cheetah_short, mbpo], budgets=[100, 200])
+    assert [tuple(cell.strip() for cell in line.split("|")[1:4]) for line in short_budgets.splitlines()[4:]] == [
+        ("SAC", "100", "6 [5 – 6] (2), 100.0/s"),
+        ("DCPU", "100", "9 (1), 10.0/s"),
+        ("MBPO", "100", "7 [6 – 8] (2), 2.0/s"),
+        ("SAC", "200", "11 [10 – 12] (2), 100.0/s"),
+    ]
     figure = headline_plot([cheetah_short, cheetah_long, hopper, variants], tmp_path / "headline.png")
     assert figure.read_bytes()[:8] == PNG_SIGNATURE
 
