@@ -9,7 +9,9 @@ nothing but a clone of ``main``: a 100,000-step run that needs three sittings wo
 
 ``pack`` (once the runs have stopped: a run saving meanwhile deletes the save being read)
 copies the newest save of every run under ``CKPT`` (each folder with a ``curve.json``
-of :class:`benchmarks.sample_efficiency.Checkpoint`) into ``benchmarks/sittings/``, in the
+of :class:`benchmarks.sample_efficiency.Checkpoint`, which names the save's ``step_<N>``
+folder; a run of a checkout older than those folders is its own save, as the peers' result
+files were made and are appended to) into ``benchmarks/sittings/``, in the
 same folders, small enough to commit: the replay buffer without its unfilled rows and without
 the next observations that are the following row's observation, compressed
 (``replay_buffer.xz``). The buffer it writes is read back and compared with the saved one,
@@ -119,6 +121,11 @@ def _steps(run: Path) -> int:
     return json.loads((run / "curve.json").read_text())["steps"]
 
 
+def _save(curve: dict[str, Any]) -> str:
+    """The folder of the run's save, relative to the run's: ``step_<N>``, or the run's own (``""``) in the older layout."""
+    return curve.get("folder", "")
+
+
 def pack_run(run: Path, to: Path) -> bool:
     """
     Copy ``run``'s newest save into ``to`` (its replay buffer compacted), replacing what
@@ -129,8 +136,8 @@ def pack_run(run: Path, to: Path) -> bool:
     """
     if (to / "curve.json").exists() and _steps(to) >= _steps(run):
         return False
-    curve = json.loads((run / "curve.json").read_text())
-    save = run / curve["folder"]
+    folder = _save(json.loads((run / "curve.json").read_text()))
+    save = run / folder
     buffer = load_from_pkl(save / "replay_buffer.pkl")
     data = lzma.compress(pickle.dumps(compact(buffer), protocol=pickle.HIGHEST_PROTOCOL), preset=6)
     differ = _differences(buffer, expand(pickle.loads(lzma.decompress(data))))
@@ -138,9 +145,9 @@ def pack_run(run: Path, to: Path) -> bool:
         raise ValueError(f"{save}: its replay buffer's compact copy differs in {', '.join(differ)}; nothing was written.")
     staging, old = to.with_name(to.name + ".tmp"), to.with_name(to.name + ".old")
     shutil.rmtree(staging, ignore_errors=True)
-    (staging / save.name).mkdir(parents=True)
-    shutil.copy2(save / "model.zip", staging / save.name / "model.zip")
-    (staging / save.name / "replay_buffer.xz").write_bytes(data)
+    (staging / folder).mkdir(parents=True)
+    shutil.copy2(save / "model.zip", staging / folder / "model.zip")
+    (staging / folder / "replay_buffer.xz").write_bytes(data)
     shutil.copy2(run / "curve.json", staging / "curve.json")
     # Renames only, so that a kill at any moment leaves a whole copy, old or new, under a name _runs reads.
     shutil.rmtree(old, ignore_errors=True)
@@ -161,11 +168,11 @@ def unpack_run(copy: Path, run: Path) -> bool:
     """
     if (run / "curve.json").exists() and _steps(run) >= _steps(copy):
         return False
-    curve = json.loads((copy / "curve.json").read_text())
-    save = run / curve["folder"]
+    folder = _save(json.loads((copy / "curve.json").read_text()))
+    save = run / folder
     save.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(copy / curve["folder"] / "model.zip", save / "model.zip")
-    buffer = expand(pickle.loads(lzma.decompress((copy / curve["folder"] / "replay_buffer.xz").read_bytes())))
+    shutil.copy2(copy / folder / "model.zip", save / "model.zip")
+    buffer = expand(pickle.loads(lzma.decompress((copy / folder / "replay_buffer.xz").read_bytes())))
     save_to_pkl(save / "replay_buffer.pkl", buffer)
     # curve.json last, as Checkpoint.save writes it: it names a whole save or none.
     replace_atomically(run / "curve.json", lambda tmp: shutil.copy2(copy / "curve.json", tmp))

@@ -21,7 +21,7 @@ import pytest
 import torch
 import yaml
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.save_util import load_from_pkl
+from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 
 from benchmarks import (
     carry,
@@ -731,6 +731,26 @@ def test_a_run_carried_through_git_resumes_as_from_its_own_checkpoint(tmp_path: 
     with pytest.raises(ValueError, match="compact copy differs in"):
         carry.main(["pack", str(tmp_path / "here"), "--sittings", str(tmp_path / "fresh")])
     assert not (tmp_path / "fresh").exists()
+
+
+def test_a_run_of_the_older_checkpoint_layout_is_carried_as_its_own_save(tmp_path: Path) -> None:
+    # The peers' result files were made at a checkout whose Checkpoint saved into the run's folder
+    # itself (no step_<N>, no "folder" in curve.json); their later seeds are appended from it.
+    run = tmp_path / "ckpt" / "peers" / "abc_seed1"
+    run.mkdir(parents=True)
+    buffer = _filled_buffer(7)
+    save_to_pkl(run / "replay_buffer.pkl", buffer)
+    (run / "model.zip").write_bytes(b"a model")
+    (run / "curve.json").write_text(json.dumps({"steps": 5000, "code_version": "v", "points": []}))
+    sittings = tmp_path / "sittings"
+    (packed,) = carry.main(["pack", str(tmp_path / "ckpt"), "--sittings", str(sittings)])
+    assert sorted(p.name for p in packed.iterdir()) == ["curve.json", "model.zip", "replay_buffer.xz"]
+    (unpacked,) = carry.main(["unpack", str(tmp_path / "there"), "--sittings", str(sittings)])
+    assert unpacked == tmp_path / "there" / "peers" / "abc_seed1"
+    assert sorted(p.name for p in unpacked.iterdir()) == ["curve.json", "model.zip", "replay_buffer.pkl"]
+    assert (unpacked / "model.zip").read_bytes() == b"a model"
+    assert (unpacked / "curve.json").read_text() == (run / "curve.json").read_text()
+    assert carry._differences(buffer, load_from_pkl(unpacked / "replay_buffer.pkl")) == []
 
 
 def test_a_run_that_ended_past_its_budget_resumes_without_training(tmp_path: Path) -> None:
