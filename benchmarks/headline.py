@@ -82,12 +82,12 @@ def headline_table(results: list[dict[str, Any]], budgets: list[int]) -> str:
     longer = {run["steps"] for runs in groups.values() for run in runs if run["steps"] > max(budgets)}
     for steps in sorted({*budgets, *longer}):
         for system in systems:
-            cells = []
-            for env in envs:
-                at = (_point_at(run, steps) for run in groups.get((system, env), []))
-                cells.append(_cell([point for point in at if point is not None]))
-            if any(cell != "–" for cell in cells):
-                lines.append(f"| {system} | {steps:,} | " + " | ".join(cells) + " |")
+            points = [
+                [point for run in groups.get((system, env), []) if (point := _point_at(run, steps)) is not None]
+                for env in envs
+            ]
+            if any(points):
+                lines.append(f"| {system} | {steps:,} | " + " | ".join(map(_cell, points)) + " |")
     return "\n".join(lines)
 
 
