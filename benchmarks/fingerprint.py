@@ -1,4 +1,4 @@
-"""A fingerprint of DCPU's behaviour: what a short fixed-seed run of each back end and mode ends with.
+"""A fingerprint of DCPU's behaviour (what a short fixed-seed run of each back end and mode ends with), or of the simulator.
 
 ``python -m benchmarks.fingerprint --out a.json`` trains small DCPU models (one torch thread,
 300 env steps, every back end and exploration mode) and writes the deterministic actions each
@@ -11,9 +11,15 @@ and comparing the files (``--compare b.json`` does it and exits 1 on a differenc
 first reset observations: whether a result file's rows made at an older commit are what the
 current code gives, spec by spec (``--steps`` must then pass the zoo entry's
 ``learning_starts``).
+
+``--physics HalfCheetah-v5 Hopper-v5 ...`` fingerprints the simulator instead: each env's
+observations and rewards along ``--steps`` steps of actions drawn from a fixed seed. A run
+continued in a later sitting on another install (a newer mujoco, say) is the same experiment
+where the two installs' files are equal on one machine.
 """
 
 import argparse
+import hashlib
 import json
 import sys
 from pathlib import Path
@@ -79,18 +85,47 @@ def spec_fingerprint(env_id: str, specs: list[str], steps: int, seed: int = 0) -
     return prints
 
 
-def main(argv: list[str] | None = None) -> dict[str, list[float]]:
+def physics_fingerprint(env_ids: list[str], steps: int, seed: int = 0) -> dict[str, str]:
+    """
+    Each env's trajectory under uniform random actions drawn from ``seed``, every reset seeded
+    too, as a SHA-256 of its observations and rewards: two installs agree only bit for bit.
+    """
+    prints = {}
+    for env_id in env_ids:
+        env = gym.make(env_id)
+        actions = np.random.default_rng(seed)
+        obs, _ = env.reset(seed=seed)
+        digest = hashlib.sha256(obs.tobytes())
+        for step in range(steps):
+            obs, reward, terminated, truncated, _ = env.step(actions.uniform(env.action_space.low, env.action_space.high))
+            digest.update(np.float64(reward).tobytes())
+            if terminated or truncated:
+                obs, _ = env.reset(seed=seed + step + 1)
+            digest.update(obs.tobytes())
+        prints[env_id] = digest.hexdigest()
+    return prints
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--steps", type=int, default=300, help="env steps per run (100 of the small cases' are random)")
+    parser.add_argument("--physics", nargs="+", default=None, help="envs whose simulation to fingerprint instead")
     parser.add_argument("--compare", type=Path, default=None, help="another checkout's fingerprint")
     parser.add_argument("--env", default=None, help="with --algos: the env the specs run on")
     parser.add_argument("--algos", nargs="+", default=None, help="benchmark specs to fingerprint instead of the small cases")
-    parser.add_argument("--seed", type=int, default=0, help="with --algos: the runs' seed")
+    parser.add_argument("--seed", type=int, default=0, help="with --algos: the runs' seed; with --physics: the actions' seed")
     args = parser.parse_args(argv)
     if (args.env is None) != (args.algos is None):
         parser.error("--env and --algos go together: the specs to fingerprint and the env they run on")
-    prints = fingerprint(args.steps) if args.algos is None else spec_fingerprint(args.env, args.algos, args.steps, args.seed)
+    if args.physics is not None and args.algos is not None:
+        parser.error("--physics fingerprints the simulator, --algos benchmark specs: give one of them")
+    if args.physics is not None:
+        prints: dict[str, Any] = physics_fingerprint(args.physics, args.steps, args.seed)
+    elif args.algos is not None:
+        prints = spec_fingerprint(args.env, args.algos, args.steps, args.seed)
+    else:
+        prints = fingerprint(args.steps)
     args.out.write_text(json.dumps(prints, indent=1))
     if args.compare is not None:
         other = json.loads(args.compare.read_text())

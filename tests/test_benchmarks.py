@@ -868,6 +868,18 @@ def test_spec_fingerprints_tell_the_specs_apart_and_repeat(tmp_path: Path) -> No
         fingerprint.main(["--out", str(tmp_path / "c.json"), "--algos", specs[0]])
 
 
+def test_physics_fingerprints_repeat_and_tell_envs_and_action_seeds_apart(tmp_path: Path) -> None:
+    # InvertedPendulum-v5 falls within the steps under random actions: the resets are in the trajectory.
+    options = ["--physics", "Pendulum-v1", "InvertedPendulum-v5", "--steps", "60"]
+    first = fingerprint.main(["--out", str(tmp_path / "a.json"), *options])
+    assert list(first) == ["Pendulum-v1", "InvertedPendulum-v5"] and first["Pendulum-v1"] != first["InvertedPendulum-v5"]
+    fingerprint.main(["--out", str(tmp_path / "b.json"), *options, "--compare", str(tmp_path / "a.json")])
+    with pytest.raises(SystemExit):
+        fingerprint.main(["--out", str(tmp_path / "c.json"), *options, "--seed", "1", "--compare", str(tmp_path / "a.json")])
+    with pytest.raises(SystemExit):
+        fingerprint.main(["--out", str(tmp_path / "d.json"), *options, "--env", "Pendulum-v1", "--algos", "dcpu"])
+
+
 def test_mbrl_mbpo_evaluates_and_records_as_sample_efficiency_does(tmp_path: Path) -> None:
     """mbrl-lib's MBPO runs in its own venv: its protocol and JSON are checked here, without mbrl."""
     # That venv has torch, yaml, numpy and gymnasium, not this project's packages: none may be imported.
