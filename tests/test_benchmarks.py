@@ -502,13 +502,27 @@ def test_the_committed_benchmark_page_is_what_the_report_generates(tmp_path: Pat
     )
 
 
-def test_the_committed_readme_block_is_what_the_report_generates() -> None:
+def test_the_committed_readme_block_is_what_the_report_generates(tmp_path: Path) -> None:
     readme = ROOT / "README.md"
     block = readme.read_text().split(report.BEGIN, 1)[1].split(report.END, 1)[0]
-    headline = re.search(r"<sub>`(.+?)\.json`", block).group(1)
-    assert block == f"\n{report.report(RESULTS, ROOT, only=headline)}\n", (
-        f"README.md's benchmarks block is not what `python -m benchmarks.report --readme README.md --headline {headline}` "
-        "writes: regenerate it."
+    stems = re.findall(r"`(\w+)\.json`", block.split("<sub>", 1)[1].split("</sub>", 1)[0])
+    if len(stems) == 1:
+        expected, options = report.report(RESULTS, ROOT, only=stems[0]), ""
+    else:  # the combined table: its budgets are the rows'; its figure is drawn in a copy of the results folder
+        budgets = list(
+            dict.fromkeys(
+                int(row.split(" | ")[1].replace(",", "")) for row in block.splitlines() if re.match(r"\| .+ \| [\d,]+ \|", row)
+            )
+        )
+        copy = tmp_path / RESULTS.relative_to(ROOT)
+        copy.mkdir(parents=True)
+        for stem in stems:
+            shutil.copy(RESULTS / f"{stem}.json", copy)
+        expected = report.combined_headline(copy, stems, report.headline_results(copy, stems), budgets, tmp_path)
+        options = " --budget " + " ".join(map(str, budgets))
+    assert block == f"\n{expected}\n", (
+        "README.md's benchmarks block is not what `python -m benchmarks.report --readme README.md "
+        f"--headline {' '.join(stems)}{options}` writes: regenerate it."
     )
 
 

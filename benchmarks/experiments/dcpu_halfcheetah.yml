@@ -1,4 +1,4 @@
-# benchmarks/results/dcpu_halfcheetah.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/dcpu_halfcheetah.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/dcpu_halfcheetah.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/dcpu_halfcheetah.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
 # Issue 19's headline run of DCPU on HalfCheetah-v5 (its zoo entry), with peers_halfcheetah's protocol:
 # 100,000 steps, evaluation every 5,000 steps over 10 episodes, one core and thread per run.
 # A run costs 4-5 core-hours on the 2-core Xeon, longer than a session: one seed per
