@@ -17,7 +17,9 @@ the next observations that are the following row's observation, compressed
 (``replay_buffer.xz``). The buffer it writes is read back and compared with the saved one,
 array for array, before it replaces the older copy. ``unpack`` writes the files back as
 ``--resume`` reads them, the replay buffer equal to the saved one; a run whose save under
-``CKPT`` is as new or newer is left alone, as ``pack`` leaves a copy as new or newer. A finished run's copy is deleted with
+``CKPT`` is as new or newer is left alone, as ``pack`` leaves a copy as new or newer. A
+``curve.json`` whose save's files are gone (a machine restored without them) counts as no
+save, so the copy is written over it. A finished run's copy is deleted with
 ``git rm -r``, once its record is in ``benchmarks/results/``.
 """
 
@@ -36,6 +38,9 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from benchmarks.common import replace_atomically
 
 SITTINGS = Path(__file__).parent / "sittings"
+# The files of a whole save: under --checkpoint-dir, and as pack_run copies it.
+SAVE_FILES = ("model.zip", "replay_buffer.pkl")
+COPY_FILES = ("model.zip", "replay_buffer.xz")
 
 
 def _rows(buffer: ReplayBuffer) -> int:
@@ -126,6 +131,21 @@ def _save(curve: dict[str, Any]) -> str:
     return curve.get("folder", "")
 
 
+def _held_steps(run: Path, files: tuple[str, ...]) -> int | None:
+    """
+    The steps of the save ``run`` holds, ``None`` if it holds none: no ``curve.json``, or one
+    whose save lacks any of ``files``.
+
+    :param run: A run folder, under ``--checkpoint-dir`` or ``benchmarks/sittings/``.
+    :param files: The files a whole save has there.
+    """
+    if not (run / "curve.json").exists():
+        return None
+    curve = json.loads((run / "curve.json").read_text())
+    save = run / _save(curve)
+    return curve["steps"] if all((save / name).exists() for name in files) else None
+
+
 def pack_run(run: Path, to: Path) -> bool:
     """
     Copy ``run``'s newest save into ``to`` (its replay buffer compacted), replacing what
@@ -134,7 +154,8 @@ def pack_run(run: Path, to: Path) -> bool:
     :param run: A run folder of ``--checkpoint-dir``.
     :param to: The folder its copy goes to.
     """
-    if (to / "curve.json").exists() and _steps(to) >= _steps(run):
+    held = _held_steps(to, COPY_FILES)
+    if held is not None and held >= _steps(run):
         return False
     folder = _save(json.loads((run / "curve.json").read_text()))
     save = run / folder
@@ -166,7 +187,8 @@ def unpack_run(copy: Path, run: Path) -> bool:
     :param copy: A run's folder under ``benchmarks/sittings/``.
     :param run: The run's folder under ``--checkpoint-dir``.
     """
-    if (run / "curve.json").exists() and _steps(run) >= _steps(copy):
+    held = _held_steps(run, SAVE_FILES)
+    if held is not None and held >= _steps(copy):
         return False
     folder = _save(json.loads((copy / "curve.json").read_text()))
     save = run / folder
@@ -185,13 +207,19 @@ def main(argv: list[str] | None = None) -> list[Path]:
     parser.add_argument("checkpoint_dir", type=Path, help="the runs' --checkpoint-dir")
     parser.add_argument("--sittings", type=Path, default=SITTINGS, help="where the copies are (default: %(default)s)")
     args = parser.parse_args(argv)
-    source, target, copy_run = {
-        "pack": (args.checkpoint_dir, args.sittings, pack_run),
-        "unpack": (args.sittings, args.checkpoint_dir, unpack_run),
+    source, target, copy_run, files = {
+        "pack": (args.checkpoint_dir, args.sittings, pack_run, SAVE_FILES),
+        "unpack": (args.sittings, args.checkpoint_dir, unpack_run, COPY_FILES),
     }[args.action]
     runs = _runs(source)
     if not runs:
         parser.error(f"{source} holds no run (no curve.json under it): nothing to {args.action}")
+    lost = [run for run in runs if _held_steps(run, files) is None]
+    if lost:  # refused before anything is copied
+        raise ValueError(
+            f"{', '.join(map(str, lost))}: curve.json names a save without {' or '.join(files)}, nothing was "
+            f"{args.action}ed. Move those runs' folders aside (their saves are lost) and {args.action} again."
+        )
     done = [target / run.relative_to(source) for run in runs if copy_run(run, target / run.relative_to(source))]
     for path in done:
         print(f"{args.action}ed {path} at {_steps(path)} steps")

@@ -767,6 +767,47 @@ def test_a_run_of_the_older_checkpoint_layout_is_carried_as_its_own_save(tmp_pat
     assert carry._differences(buffer, load_from_pkl(unpacked / "replay_buffer.pkl")) == []
 
 
+def _saved_run(run: Path, steps: int, buffer: ReplayBuffer) -> None:
+    """A run folder of the current layout with a whole save at ``steps``."""
+    save = run / f"step_{steps}"
+    save.mkdir(parents=True)
+    save_to_pkl(save / "replay_buffer.pkl", buffer)
+    (save / "model.zip").write_bytes(f"a model at {steps}".encode())
+    (run / "curve.json").write_text(json.dumps({"steps": steps, "folder": save.name, "points": []}))
+
+
+def test_a_curve_whose_save_is_gone_counts_as_no_save(tmp_path: Path) -> None:
+    # A machine restored with its checkpoint folders' curve.json files but not their saves.
+    buffer = _filled_buffer(7)
+    _saved_run(tmp_path / "ckpt" / "exp" / "abc_seed2", 10_000, buffer)
+    sittings = tmp_path / "sittings"
+    (packed,) = carry.main(["pack", str(tmp_path / "ckpt"), "--sittings", str(sittings)])
+    stale = tmp_path / "there" / "exp" / "abc_seed2"
+    stale.mkdir(parents=True)
+    (stale / "curve.json").write_text(json.dumps({"steps": 25_000, "folder": "step_25000", "points": []}))
+    assert carry.main(["unpack", str(tmp_path / "there"), "--sittings", str(sittings)]) == [stale]
+    assert json.loads((stale / "curve.json").read_text())["steps"] == 10_000
+    assert (stale / "step_10000" / "model.zip").read_bytes() == b"a model at 10000"
+    assert carry._differences(buffer, load_from_pkl(stale / "step_10000" / "replay_buffer.pkl")) == []
+    # Packing such a run is refused before any run is copied; the older copy stays.
+    _saved_run(tmp_path / "ckpt" / "exp" / "abc_seed3", 5_000, buffer)
+    shutil.rmtree(tmp_path / "ckpt" / "exp" / "abc_seed2" / "step_10000")
+    (tmp_path / "ckpt" / "exp" / "abc_seed2" / "curve.json").write_text(
+        json.dumps({"steps": 25_000, "folder": "step_25000", "points": []})
+    )
+    with pytest.raises(ValueError, match=r"abc_seed2: curve.json names a save without model.zip or replay_buffer.pkl"):
+        carry.main(["pack", str(tmp_path / "ckpt"), "--sittings", str(sittings)])
+    assert sorted(p.name for p in sittings.glob("*/*")) == ["abc_seed2"]
+    assert json.loads((packed / "curve.json").read_text())["steps"] == 10_000
+    # A copy in the sittings whose files are gone is packed over by a whole save.
+    shutil.rmtree(tmp_path / "ckpt" / "exp" / "abc_seed2")
+    _saved_run(tmp_path / "ckpt" / "exp" / "abc_seed2", 5_000, buffer)
+    shutil.rmtree(packed / "step_10000")
+    repacked = carry.main(["pack", str(tmp_path / "ckpt"), "--sittings", str(sittings)])
+    assert repacked == [packed, sittings / "exp" / "abc_seed3"]
+    assert (packed / "step_5000" / "model.zip").read_bytes() == b"a model at 5000"
+
+
 def test_a_run_that_ended_past_its_budget_resumes_without_training(tmp_path: Path) -> None:
     # Iterations of 40 steps end the 150-step budget at 160: saved there, then given its last point.
     argv = ["--env", "Pendulum-v1", "--algos", f"dcpu:{TINY_DCPU},train_freq=40", "--seeds", "0", "--steps", "150"]
