@@ -112,9 +112,10 @@ def headline_plot(results: list[dict[str, Any]], path: Path) -> Path:
             returns = np.array([[point["return"] for point in points] for points in at])
             steps = np.array(common)
             hours = np.median([[point["train_seconds"] / 3600 for point in points] for points in at], axis=0)
+            label = f"{system} ({len(seeds)} seed{'s' * (len(seeds) > 1)})"
             for row, x in enumerate((steps, hours)):
                 ax = axes[row][column]
-                ax.plot(x, np.median(returns, axis=0), color=colors(index), label=f"{system} ({len(seeds)} seeds)")
+                ax.plot(x, np.median(returns, axis=0), color=colors(index), label=label)
                 ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), color=colors(index), alpha=0.2)
         axes[0][column].set_title(env)
         axes[0][column].set_xlabel("real env steps")
