@@ -29,6 +29,7 @@ from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
 from benchmarks.curves import first_reaching, monotonicity
 from benchmarks.goals import speed_goals_table
 from benchmarks.headline import headline_plot, headline_table
+from benchmarks.per_second import per_second_table
 
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 SPEED_BEGIN, SPEED_END = "<!-- speed:begin -->", "<!-- speed:end -->"
@@ -329,6 +330,9 @@ TABLES = {
 }
 # The benchmarks whose experiments are option files (benchmarks/experiments/<result file's stem>.yml).
 CONFIGURED = {"sample_efficiency": "benchmarks.sample_efficiency", "trust_region": "benchmarks.trust_region"}
+# Configurations compared at equal training seconds (benchmarks/per_second.py): the result
+# files of one task and machine type, and the budgets in training seconds.
+PER_SECOND = ((("dcpu_halfcheetah", "lean_halfcheetah"), (1_000, 2_000, 4_000)),)
 # The plot beside a result file, by kind: its alt text.
 PLOTS = {
     "sample_efficiency": "{env}: return against env steps and seconds",
@@ -373,6 +377,20 @@ def report(
             section += f"\n\n![{PLOTS[result['kind']].format(env=result['env'])}]({link})"
         sections.append(section)
     return "\n\n".join(sections)
+
+
+def per_second_sections(results_dir: Path) -> str:
+    """The tables of :data:`PER_SECOND` whose result files are all in ``results_dir``."""
+    sections = []
+    for stems, seconds in PER_SECOND:
+        paths = [results_dir / f"{stem}.json" for stem in stems]
+        if all(path.exists() for path in paths):
+            files = ", ".join(f"`{path.name}`" for path in paths)
+            table = per_second_table([json.loads(path.read_text()) for path in paths], list(seconds))
+            sections.append(f"{table}\n\n<sub>From {files} (their commands are above).</sub>")
+    if not sections:
+        return ""
+    return "## Return per training second\n\n" + "\n\n".join(sections)
 
 
 def _provenance(result: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
@@ -476,7 +494,8 @@ def main(argv: list[str] | None = None) -> str:
     # Checked before any file is written: a wrong stem must not leave a half-regenerated page.
     results = headline_results(args.results, args.headline) if combined else []
     # The page lives beside its results folder (benchmarks/README.md): its links are relative to that.
-    page = PAGE_HEAD + report(args.results, args.results.parent) + "\n"
+    sections = (report(args.results, args.results.parent), per_second_sections(args.results))
+    page = PAGE_HEAD + "\n\n".join(filter(None, sections)) + "\n"
     args.out.write_text(page)
     if args.readme is not None:
         if combined:

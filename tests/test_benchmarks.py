@@ -34,6 +34,7 @@ from benchmarks import (
     mbrl_mbpo,
     memory,
     micro,
+    per_second,
     protocol,
     report,
     resume_drift,
@@ -289,6 +290,36 @@ def test_monotonicity_is_the_largest_drop_after_the_threshold_and_the_fraction_t
     assert got_fraction == pytest.approx(fraction)
     first = curves.first_reaching(points, -200)
     assert first is None if math.isnan(largest) else (first["steps"], first["return"]) == (500, -150.0)
+
+
+def _curve(seconds_per_eval: float, returns: list[float]) -> list[dict[str, float]]:
+    return [{"steps": 1000 * i, "return": r, "train_seconds": seconds_per_eval * i} for i, r in enumerate(returns)]
+
+
+@pytest.mark.parametrize(("seconds", "expected"), [(0, 0), (250, 200), (299, 200), (300, 300), (400, 400), (401, None)])
+def test_return_per_second_takes_the_latest_evaluation_by_then_and_no_run_that_ended_sooner(
+    seconds: float, expected: float | None
+) -> None:
+    point = per_second.latest_by(_curve(100, [0, 100, 200, 300, 400]), seconds)
+    assert (point is None) if expected is None else point["return"] == expected
+
+
+def test_the_per_second_table_compares_configurations_at_the_same_seconds() -> None:
+    def result(experiment: str, label: str, curves: list[list[dict[str, float]]]) -> dict[str, Any]:
+        runs = [{"label": label, "seed": seed, "points": points} for seed, points in enumerate(curves)]
+        return {"experiment": experiment, "env": "HalfCheetah-v5", "runs": runs}
+
+    slow = result("zoo", "dcpu", [_curve(400, [0, 1000, 2000, 3000]), _curve(400, [0, 1200, 2400, 3600])])
+    fast = result("lean", "dcpu:gradient_steps=25", [_curve(100, [0, 300, 600, 900, 1000]), _curve(100, [0, 500, 700])])
+    table = per_second.per_second_table([slow, fast], [400, 1000])
+    rows = {line.split(" | ")[0]: line for line in table.splitlines() if line.startswith("| `")}
+    # At 400 s the slow configuration has one evaluation per seed, the fast one four (its second seed ended at 200 s).
+    assert "| 1,100 [1,000 – 1,200] (2 of 2) at 1,000 steps |" in rows["| `zoo`"]
+    assert "| 1,000 (1 of 2) at 4,000 steps |" in rows["| `lean`"]
+    assert rows["| `zoo`"].endswith("| 2,200 [2,000 – 2,400] (2 of 2) at 2,000 steps |")
+    assert rows["| `lean`"].endswith("| – (0 of 2 seeds ran this long) |")
+    with pytest.raises(ValueError, match="one env"):
+        per_second.per_second_table([slow, {**fast, "env": "Hopper-v5"}], [400])
 
 
 def test_the_trust_region_summary_judges_the_bisection_on_the_steps_the_acceptance_rule_kept() -> None:
