@@ -1,4 +1,4 @@
-# benchmarks/results/lean_halfcheetah.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/lean_halfcheetah.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/lean_halfcheetah.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/lean_halfcheetah.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
 # Issue 18's question, return per wall-clock second: the zoo entry with a quarter of its updates
 # and of its model fit, against dcpu_halfcheetah (the zoo entry itself) with the same protocol
 # on the same machine type. 25 updates per procedure every 25 env steps are the authors' count
