@@ -73,6 +73,10 @@ Pusher-v5:
   model_train_freq: 250
   rollout_length: 1
 
+# The MuJoCo locomotion entries take 25 policy updates per procedure every 25 env steps (the
+# authors' 2 per env step in all, against the package default's 8) and one model minibatch step
+# per env step: on HalfCheetah-v5 that reaches the full counts' return at 100,000 steps in a
+# quarter of the wall-clock (benchmarks/results/lean_halfcheetah.json against dcpu_halfcheetah.json).
 HalfCheetah-v5:
   n_timesteps: 100000
   policy: 'MlpPolicy'
@@ -82,8 +86,9 @@ HalfCheetah-v5:
   learning_rate: 1.0e-3
   model_kwargs:
     ensemble_size: 5
-    fit_steps: 1000
+    fit_steps: 250
   model_train_freq: 250
+  gradient_steps: 25
   rollout_length: 1
 
 # Hopper and Walker2d terminate: DCPU picks their termination functions from the env id.
@@ -96,8 +101,9 @@ Hopper-v5:
   learning_rate: 1.0e-3
   model_kwargs:
     ensemble_size: 5
-    fit_steps: 1000
+    fit_steps: 250
   model_train_freq: 250
+  gradient_steps: 25
   rollout_length: [20000, 100000, 1, 15]
 
 Walker2d-v5:
@@ -109,6 +115,7 @@ Walker2d-v5:
   learning_rate: 1.0e-3
   model_kwargs:
     ensemble_size: 5
-    fit_steps: 1000
+    fit_steps: 250
   model_train_freq: 250
+  gradient_steps: 25
   rollout_length: 1
