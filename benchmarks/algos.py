@@ -141,7 +141,7 @@ def hyperparameters(spec: AlgoSpec, env_id: str, budget: int) -> tuple[type[Base
         variant = dict(VARIANTS[spec.name])
         if spec.name in SINGLE_PROCEDURE:  # equal compute: the updates and rollouts of DCPU's two procedures
             for key in ("gradient_steps", "rollout_batch_size"):
-                variant[key] = 2 * int(kwargs.get(key, _default(key)))
+                variant[key] = 2 * int(kwargs.get(key, dcpu_default(key)))
         if variant:
             source += f" with {variant}"
     if spec.name != "dcpu":
@@ -172,6 +172,6 @@ def dcpu_model(spec: str, env_id: str, budget: int, seed: int) -> tuple[DCPU, st
     return DCPU("MlpPolicy", env_id, seed=seed, **kwargs), source
 
 
-def _default(name: str) -> Any:
+def dcpu_default(name: str) -> Any:
     """A DCPU constructor argument's default."""
     return inspect.signature(DCPU.__init__).parameters[name].default

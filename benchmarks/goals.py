@@ -23,13 +23,14 @@ SAC_RATIO_GOAL = 3.0
 MAIN_JOB_SECONDS_GOAL = 60.0
 # The return per env step the speed work must not lose: (env, steps, the run of the settings
 # before it, the run of the zoo entry's settings since, or None where there is none), each as
-# (result file, label); HalfCheetah's two are of one code version, side by side.
+# (result file, label). HalfCheetah's entry since is lean_halfcheetah's settings (its runs
+# evaluate 10 episodes, the earlier ones 5, on the same seeded starts).
 RETURNS = (
     (
         "HalfCheetah-v5",
         10_000,
         ("speed_halfcheetah", "dcpu"),
-        ("speed_halfcheetah", "dcpu:policy_kwargs={'net_arch':[128,128]},model_kwargs={'fit_steps':1000}"),
+        ("lean_halfcheetah", "dcpu:gradient_steps=25,model_kwargs={'fit_steps':250}"),
     ),
     ("Pusher-v5", 30_000, ("pusher", "dcpu:steps=30000"), None),
 )

@@ -3,6 +3,7 @@
 import ast
 import hashlib
 import importlib
+import inspect
 import itertools
 import json
 import math
@@ -45,7 +46,7 @@ from benchmarks import (
 )
 from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
-from benchmarks.headline import headline_plot, headline_table
+from benchmarks.headline import _system, headline_plot, headline_table
 from sb3_dcpu import DCPU
 from sb3_dcpu.__main__ import hyperparameters as job_hyperparameters
 
@@ -1171,6 +1172,29 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
         with pytest.raises(ValueError, match=message):
             report.main([*argv, *stems])
         assert not page.exists()  # refused before the page was written
+
+
+def test_a_dcpu_run_is_named_by_how_it_differs_from_the_zoo_entry_of_today() -> None:
+    env_id = "HalfCheetah-v5"
+    entry = hyperparameters(AlgoSpec.parse("dcpu"), env_id, 100_000)[1]
+    recorded = {key: repr(value) for key, value in entry.items()}
+    older = {**recorded, "model_kwargs": repr({**entry["model_kwargs"], "fit_steps": 4 * entry["model_kwargs"]["fit_steps"]})}
+    del older["gradient_steps"]  # the package default then
+    runs = {
+        # an override the entry has since taken is the entry
+        "override taken": {"label": f"dcpu:gradient_steps={entry['gradient_steps']}", "hyperparameters": recorded},
+        "older entry": {"label": "dcpu", "hyperparameters": older},
+        "ablation": {"label": "dcpu:eta2=None", "hyperparameters": {**recorded, "eta2": "None"}},
+        "peer": {"label": "sac:learning_starts=5000", "algo": "SAC", "hyperparameters": {}},
+    }
+    names = {case: _system({"algo": run.get("algo", "DCPU"), **run}, env_id) for case, run in runs.items()}
+    default = inspect.signature(DCPU.__init__).parameters["gradient_steps"].default
+    assert names == {
+        "override taken": "DCPU",
+        "older entry": f"DCPU (model_kwargs={older['model_kwargs']}, gradient_steps={default})",
+        "ablation": "DCPU (eta2=None)",
+        "peer": "SAC (learning_starts=5000)",
+    }
 
 
 def test_a_result_grown_on_two_machines_names_both(tmp_path: Path) -> None:
