@@ -36,11 +36,8 @@ Pendulum-v1:
 # MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
 # for the rest. InvertedPendulum is tuned by benchmark runs of ours; the others take
-# 128-unit actors and critics and at most 1,000 minibatch steps per model fit, measured on
+# 128-unit actors and critics and a fixed number of minibatch steps per model fit, measured on
 # HalfCheetah only (`speed_halfcheetah`: a higher return at 10,000 steps in 0.6x the time).
-# 8 policy updates per env step (100 per procedure every 25 steps): a quarter of them lose the
-# return at 10,000 steps on HalfCheetah (`utd_halfcheetah`: 39 against 2,346); on Hopper they give
-# 322 against 363 in 0.6x the time (`utd_hopper`), ranges overlapping, neither ahead at equal seconds.
 
 # InvertedPendulum-v5: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `inverted_pendulum_wallclock`).
 # 1-step model rollouts: 3, 5 and 10 steps reach 1,000 as soon, in more time per step (`rollouts_inverted_pendulum`).
@@ -73,10 +70,11 @@ Pusher-v5:
   model_train_freq: 250
   rollout_length: 1
 
-# The MuJoCo locomotion entries take 25 policy updates per procedure every 25 env steps (the
-# authors' 2 per env step in all, against the package default's 8) and one model minibatch step
-# per env step: on HalfCheetah-v5 that reaches the full counts' return at 100,000 steps in a
-# quarter of the wall-clock (benchmarks/results/lean_halfcheetah.json against dcpu_halfcheetah.json).
+# The locomotion entries take 25 policy updates per procedure every 25 env steps (the authors'
+# 2 per env step in all, against the default's 8) and 250 minibatch steps per model fit (one per
+# env step, against Pusher's 4): on HalfCheetah-v5 the full counts' return at 100,000 steps in a
+# quarter of the wall-clock, behind per step before that (`lean_halfcheetah` against
+# `dcpu_halfcheetah`); on Hopper-v5 at 10,000 steps neither count is ahead (`utd_hopper`).
 HalfCheetah-v5:
   n_timesteps: 100000
   policy: 'MlpPolicy'
