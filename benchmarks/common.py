@@ -203,6 +203,11 @@ def refuse_fresh_start(folder: Path, saved: tuple[str, ...]) -> None:
         raise ValueError(f"{folder} holds a saved run: pass --resume to continue it, or delete the folder to start it afresh.")
 
 
+def counted(n: int, noun: str) -> str:
+    """``n`` and the noun, plural unless ``n`` is 1: ``counted(1, "seed")`` is ``"1 seed"``."""
+    return f"{n} {noun}{'s' * (n != 1)}"
+
+
 def write_json(path: Path, data: dict[str, Any]) -> Path:
     return replace_atomically(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2)))
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.common import counted
 from benchmarks.curves import first_reaching
 
 STEPS_PER_SECOND_GOAL = 30.0
@@ -126,7 +127,7 @@ def speed_goals_table(results_dir: Path) -> str:
             _yes(all(dcpu_s < sac_s for _, dcpu_s, sac_s in walls)),
         ),
         (
-            f"main job ({job['cores']} core{'s' * (job['cores'] != 1)}), seeds {job['seeds'][0]}-{job['seeds'][-1]}: "
+            f"main job ({counted(job['cores'], 'core')}), seeds {job['seeds'][0]}-{job['seeds'][-1]}: "
             f"seconds; seeds ≥ {job['threshold']:g}",
             f"{np.median(job_s):.0f} [{min(job_s):.0f}–{max(job_s):.0f}]; {reached} of {len(job_s)}",
             f"< {MAIN_JOB_SECONDS_GOAL:g}; every seed",

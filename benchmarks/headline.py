@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.algos import PEERS, AlgoSpec, dcpu_default, dcpu_hyperparameters
-from benchmarks.common import pyplot
+from benchmarks.common import counted, pyplot
 
 
 def _system(run: dict[str, Any], env_id: str) -> str:
@@ -131,7 +131,7 @@ def headline_plot(results: list[dict[str, Any]], path: Path) -> Path:
             returns = np.array([[point["return"] for point in points] for points in at])
             steps = np.array(common)
             hours = np.median([[point["train_seconds"] / 3600 for point in points] for points in at], axis=0)
-            label = f"{system} ({len(seeds)} seed{'s' * (len(seeds) > 1)})"
+            label = f"{system} ({counted(len(seeds), 'seed')})"
             for row, x in enumerate((steps, hours)):
                 ax = axes[row][column]
                 ax.plot(x, np.median(returns, axis=0), color=colors(index), label=label)

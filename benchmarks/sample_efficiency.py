@@ -57,6 +57,7 @@ from benchmarks.common import (
     RESULTS,
     add_config_argument,
     add_threads_argument,
+    counted,
     parse_with_config,
     pyplot,
     refuse_fresh_start,
@@ -377,7 +378,7 @@ def plot(result: dict[str, Any], path: Path) -> Path:
         returns = np.array([[p["return"] for p in run["points"][:n]] for run in runs])
         steps = np.array([p["steps"] for p in runs[0]["points"][:n]])
         seconds = np.array([[p["train_seconds"] for p in run["points"][:n]] for run in runs]).mean(axis=0) / scale
-        name = f"{label} ({len(runs)} seed{'s' * (len(runs) > 1)})"
+        name = f"{label} ({counted(len(runs), 'seed')})"
         for ax, x in ((by_steps, steps), (by_time, seconds)):
             color = colors(index)
             ax.plot(x, returns.mean(axis=0), label=name, color=color)
