@@ -175,3 +175,39 @@ def dcpu_model(spec: str, env_id: str, budget: int, seed: int) -> tuple[DCPU, st
 def dcpu_default(name: str) -> Any:
     """A DCPU constructor argument's default."""
     return inspect.signature(DCPU.__init__).parameters[name].default
+
+
+def system_name(run: dict[str, Any], env_id: str) -> str:
+    """
+    A result's run named for the tables and figures that set systems side by side: its
+    algorithm with its settings (other than ``steps``), so that a changed setting is another
+    system. DCPU's variants (``greedy``, ``mbpo-like``, ...) all run the class DCPU:
+    they are named by their spec, DCPU itself and the peers by their class. A run of DCPU's
+    zoo entry is named by the settings it ran with that the env's entry does not have today,
+    so that an override the entry has since taken is the entry, and a run of an older entry
+    is not taken for the current one.
+    """
+    try:
+        spec = AlgoSpec.parse(run["label"])
+    except ValueError:  # a runner of its own (mbrl-lib's MBPO) labels its runs by its own name
+        return run["algo"]
+    name = run["algo"] if spec.name in ("dcpu", *PEERS) else spec.name
+    if spec.name == "dcpu" and "hyperparameters" in run:
+        settings = _off_entry(run["hyperparameters"], env_id)
+    else:
+        settings = {key: repr(value) for key, value in spec.overrides.items()}
+    if spec.eval_planner:
+        settings["eval_planner"] = repr(True)
+    listed = ", ".join(f"{key}={value}" for key, value in settings.items())
+    return f"{name} ({listed})" if listed else name
+
+
+def _off_entry(recorded: dict[str, str], env_id: str) -> dict[str, str]:
+    """The settings (as a run records them, ``repr``) of a DCPU run that differ from ``env_id``'s zoo entry today."""
+    entry = {key: repr(value) for key, value in dcpu_hyperparameters(env_id)[0].items()}
+
+    def value(settings: dict[str, str], key: str) -> str:
+        return settings[key] if key in settings else repr(dcpu_default(key))
+
+    keys = [*recorded, *(key for key in entry if key not in recorded)]
+    return {key: value(recorded, key) for key in keys if value(recorded, key) != value(entry, key)}

@@ -15,43 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.algos import PEERS, AlgoSpec, dcpu_default, dcpu_hyperparameters
+from benchmarks.algos import system_name
 from benchmarks.common import counted, pyplot
-
-
-def _system(run: dict[str, Any], env_id: str) -> str:
-    """
-    The run's algorithm with its settings: a budget is a row of its own, a changed setting
-    another system. DCPU's variants (``greedy``, ``mbpo-like``, ...) all run the class DCPU:
-    they are named by their spec, DCPU itself and the peers by their class. A run of DCPU's
-    zoo entry is named by the settings it ran with that the env's entry does not have today,
-    so that an override the entry has since taken is the entry, and a run of an older entry
-    is not taken for the current one.
-    """
-    try:
-        spec = AlgoSpec.parse(run["label"])
-    except ValueError:  # a runner of its own (mbrl-lib's MBPO) labels its runs by its own name
-        return run["algo"]
-    name = run["algo"] if spec.name in ("dcpu", *PEERS) else spec.name
-    if spec.name == "dcpu" and "hyperparameters" in run:
-        settings = _off_entry(run["hyperparameters"], env_id)
-    else:
-        settings = {key: repr(value) for key, value in spec.overrides.items()}
-    if spec.eval_planner:
-        settings["eval_planner"] = repr(True)
-    listed = ", ".join(f"{key}={value}" for key, value in settings.items())
-    return f"{name} ({listed})" if listed else name
-
-
-def _off_entry(recorded: dict[str, str], env_id: str) -> dict[str, str]:
-    """The settings (as a run records them, ``repr``) of a DCPU run that differ from ``env_id``'s zoo entry today."""
-    entry = {key: repr(value) for key, value in dcpu_hyperparameters(env_id)[0].items()}
-
-    def value(settings: dict[str, str], key: str) -> str:
-        return settings[key] if key in settings else repr(dcpu_default(key))
-
-    keys = [*recorded, *(key for key in entry if key not in recorded)]
-    return {key: value(recorded, key) for key in keys if value(recorded, key) != value(entry, key)}
 
 
 def _grouped(results: list[dict[str, Any]]) -> tuple[list[str], list[str], dict[tuple[str, str], list[dict[str, Any]]]]:
@@ -59,7 +24,7 @@ def _grouped(results: list[dict[str, Any]]) -> tuple[list[str], list[str], dict[
     longest: dict[tuple[str, str, int], dict[str, Any]] = {}
     for result in results:
         for run in result["runs"]:
-            key = (_system(run, result["env"]), result["env"], run["seed"])
+            key = (system_name(run, result["env"]), result["env"], run["seed"])
             if key not in longest or run["steps"] > longest[key]["steps"]:
                 longest[key] = run
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}

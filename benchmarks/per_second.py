@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.algos import system_name
+
 
 def latest_by(points: list[dict[str, float]], seconds: float) -> dict[str, float] | None:
     """The last evaluation at or before ``seconds`` of training; ``None`` if the run ended sooner."""
@@ -30,8 +32,8 @@ def _cell(points: list[dict[str, float]], seeds: int) -> str:
 
 def per_second_table(results: list[dict[str, Any]], seconds: list[float]) -> str:
     """
-    One row per configuration (each result file's labels, in order), one column per budget in
-    training seconds.
+    One row per configuration (each result file's systems, named as in the headline, in
+    order), one column per budget in training seconds.
 
     :param results: Sample-efficiency result files on one env and one machine type.
     :param seconds: The budgets in training seconds.
@@ -42,17 +44,19 @@ def per_second_table(results: list[dict[str, Any]], seconds: list[float]) -> str
     header = "| experiment | configuration | " + " | ".join(f"{s:,.0f} s" for s in seconds) + " |"
     lines = [
         f"**{envs[0]}**: return at equal training seconds, median [range] over the seeds that ran that long, "
-        "each at its latest evaluation by then, and the median env steps it was at.",
+        "each at its latest evaluation by then, and the median env steps it was at; "
+        "a configuration is named by the settings it ran with that today's zoo entry does not have.",
         "",
         header,
         "| --- | --- |" + " --- |" * len(seconds),
     ]
     for result in results:
-        for label in dict.fromkeys(run["label"] for run in result["runs"]):
-            runs = [run for run in result["runs"] if run["label"] == label]
+        names = [system_name(run, result["env"]) for run in result["runs"]]
+        for name in dict.fromkeys(names):
+            runs = [run for run, other in zip(result["runs"], names, strict=True) if other == name]
             cells = []
             for budget in seconds:
                 points = [point for run in runs if (point := latest_by(run["points"], budget)) is not None]
                 cells.append(_cell(points, len(runs)))
-            lines.append(f"| `{result['experiment']}` | `{label}` | " + " | ".join(cells) + " |")
+            lines.append(f"| `{result['experiment']}` | {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -44,9 +44,9 @@ from benchmarks import (
     step_cost,
     trust_region,
 )
-from benchmarks.algos import AlgoSpec, hyperparameters
+from benchmarks.algos import AlgoSpec, hyperparameters, system_name
 from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
-from benchmarks.headline import _system, headline_plot, headline_table
+from benchmarks.headline import headline_plot, headline_table
 from sb3_dcpu import DCPU
 from sb3_dcpu.__main__ import hyperparameters as job_hyperparameters
 
@@ -307,7 +307,7 @@ def test_return_per_second_takes_the_latest_evaluation_by_then_and_no_run_that_e
 
 def test_the_per_second_table_compares_configurations_at_the_same_seconds() -> None:
     def result(experiment: str, label: str, curves: list[list[dict[str, float]]]) -> dict[str, Any]:
-        runs = [{"label": label, "seed": seed, "points": points} for seed, points in enumerate(curves)]
+        runs = [{"label": label, "algo": "DCPU", "seed": seed, "points": points} for seed, points in enumerate(curves)]
         return {"experiment": experiment, "env": "HalfCheetah-v5", "runs": runs}
 
     slow = result("zoo", "dcpu", [_curve(400, [0, 1000, 2000, 3000]), _curve(400, [0, 1200, 2400, 3600])])
@@ -319,6 +319,7 @@ def test_the_per_second_table_compares_configurations_at_the_same_seconds() -> N
     assert "| 1,000 (1 of 2) at 4,000 steps |" in rows["| `lean`"]
     assert rows["| `zoo`"].endswith("| 2,200 [2,000 – 2,400] (2 of 2) at 2,000 steps |")
     assert rows["| `lean`"].endswith("| – (0 of 2 seeds ran this long) |")
+    assert [row.split(" | ")[1] for row in rows.values()] == ["DCPU", "DCPU (gradient_steps=25)"]  # named as in the headline
     with pytest.raises(ValueError, match="one env"):
         per_second.per_second_table([slow, {**fast, "env": "Hopper-v5"}], [400])
 
@@ -1187,7 +1188,7 @@ def test_a_dcpu_run_is_named_by_how_it_differs_from_the_zoo_entry_of_today() -> 
         "ablation": {"label": "dcpu:eta2=None", "hyperparameters": {**recorded, "eta2": "None"}},
         "peer": {"label": "sac:learning_starts=5000", "algo": "SAC", "hyperparameters": {}},
     }
-    names = {case: _system({"algo": run.get("algo", "DCPU"), **run}, env_id) for case, run in runs.items()}
+    names = {case: system_name({"algo": run.get("algo", "DCPU"), **run}, env_id) for case, run in runs.items()}
     default = inspect.signature(DCPU.__init__).parameters["gradient_steps"].default
     assert names == {
         "override taken": "DCPU",
