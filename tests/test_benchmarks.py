@@ -45,7 +45,7 @@ from benchmarks import (
     trust_region,
 )
 from benchmarks.algos import AlgoSpec, hyperparameters, system_name
-from benchmarks.common import EXPERIMENTS, RESULTS, ROOT
+from benchmarks.common import EXPERIMENTS, RESULTS, ROOT, counted
 from benchmarks.headline import headline_plot, headline_table
 from sb3_dcpu import DCPU
 from sb3_dcpu.__main__ import hyperparameters as job_hyperparameters
@@ -1173,6 +1173,11 @@ def test_the_combined_headline_takes_each_seed_once_and_only_runs_that_reached_t
         with pytest.raises(ValueError, match=message):
             report.main([*argv, *stems])
         assert not page.exists()  # refused before the page was written
+
+
+@pytest.mark.parametrize(("n", "expected"), [(0, "0 seeds"), (1, "1 seed"), (3, "3 seeds")])
+def test_a_count_is_singular_only_for_one(n: int, expected: str) -> None:
+    assert counted(n, "seed") == expected
 
 
 def test_a_dcpu_run_is_named_by_how_it_differs_from_the_zoo_entry_of_today() -> None:
