@@ -3,8 +3,9 @@
 Every figure is read from a result file in ``benchmarks/results/`` (named in the table's
 footer, whose own footer on the benchmarks page gives its command): the cost of a real env
 step on HalfCheetah-v5 against SAC's in the same run (``step_cost_HalfCheetah-v5.json``),
-the seconds to -200 on Pendulum-v1 against SAC's beside it (:data:`WALLCLOCK`: every run of
-the zoo entry with SAC side by side, each ratio shown, the goal met only if all meet it), the
+the seconds to -200 on Pendulum-v1 against SAC's beside it (:data:`WALLCLOCK`: the results
+with runs of today's zoo entry and SAC side by side, each ratio shown, the goal met only if all
+meet it), the
 main job over ten seeds (``main_job_Pendulum-v1.json``) and the return per env step that the
 speed settings must not lose (:data:`RETURNS`: the runs before the speed work and since).
 """
@@ -15,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.algos import system_name
 from benchmarks.common import counted
 from benchmarks.curves import first_reaching
 
@@ -36,8 +38,8 @@ RETURNS = (
     ("Pusher-v5", 30_000, ("pusher", "dcpu:steps=30000"), None),
 )
 
-# The Pendulum-v1 results whose `dcpu` (the zoo entry) ran beside SAC, one process per core.
-WALLCLOCK = ("systems_pendulum", "fit_budget_pendulum")
+# The Pendulum-v1 results where today's zoo entry ran beside SAC on the same core.
+WALLCLOCK = ("lean_pendulum",)
 
 SOURCES = {
     "step_cost": "step_cost_HalfCheetah-v5",
@@ -65,13 +67,19 @@ def _cost(result: dict[str, Any], label: str, transitions: int) -> float:
     return next(c["ms_per_step"] for c in result["cases"] if c["label"] == label and c["transitions"] == transitions)
 
 
-def _seconds_to(result: dict[str, Any], label: str) -> float:
-    """The median over seeds of ``label``'s training seconds to its first evaluation at the threshold (inf: never)."""
+def _seconds_to(result: dict[str, Any], system: str) -> float:
+    """
+    The median over seeds of ``system``'s training seconds to its first evaluation at the
+    threshold (inf: never); ``"DCPU"`` is the runs of the env's zoo entry today
+    (:func:`benchmarks.algos.system_name`).
+    """
     seconds = []
     for run in result["runs"]:
-        if run["label"] == label:
+        if system_name(run, result["env"]) == system:
             first = first_reaching(run["points"], result["threshold"])
             seconds.append(np.inf if first is None else first["train_seconds"])
+    if not seconds:
+        raise ValueError(f"{result['experiment']}.json has no run of {system}: rerun it at today's zoo entry.")
     return float(np.median(seconds))
 
 
@@ -95,8 +103,8 @@ def speed_goals_table(results_dir: Path) -> str:
     ratios = {n: dcpu[n] / sac[n] for n in (low, high)}
     walls = []
     for stem in WALLCLOCK:
-        sac_label = next(run["label"] for run in r[stem]["runs"] if run["algo"] == "SAC")
-        walls.append((stem, _seconds_to(r[stem], "dcpu"), _seconds_to(r[stem], sac_label)))
+        sac = next(system_name(run, r[stem]["env"]) for run in r[stem]["runs"] if run["algo"] == "SAC")
+        walls.append((stem, _seconds_to(r[stem], "DCPU"), _seconds_to(r[stem], sac)))
     wall = r[WALLCLOCK[0]]
     job = r["main_job"]
     job_s = [run["job_seconds"] for run in job["runs"]]  # the whole job: "finishes in under a minute"

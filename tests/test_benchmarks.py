@@ -583,7 +583,7 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
         for stem, value in seconds.items():
             wall = json.loads((RESULTS / f"{stem}.json").read_text())
             for run in wall["runs"]:
-                for point in run["points"] if run["label"] == "dcpu" else []:
+                for point in run["points"] if system_name(run, wall["env"]) == "DCPU" else []:
                     point["train_seconds"] = value
             (tmp_path / f"{stem}.json").write_text(json.dumps(wall))
         return next(line for line in goals.speed_goals_table(tmp_path).splitlines() if "seconds to -200" in line)

@@ -16,8 +16,9 @@
 # (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_fit_every_100`, `main_job_fit_every_250`).
 # The model fits synchronously: on two cores, the fit in a worker thread (one refit behind) gave 6 of 10 main-job seeds
 # at -200 in 102 [72-120] s, the synchronous fit 8 of 10 in 127 [105-152] s (`main_job_background_2cores`, `main_job_Pendulum-v1`).
-# Fits to early stopping: a budget of 100 or 200 minibatch steps per fit takes 0.79 and 0.87x the seconds per env step,
-# but left 1 and 2 of 5 seeds short of -200 at 2,000 steps, against none (`fit_budget_pendulum`).
+# A budget of 100 minibatch steps per model fit and 500 model rollouts per procedure, against fits to early stopping
+# and 1,000: seconds to -200 51 [28-65] against 74 [37-98], SAC's 60 [46-71] in the same invocation; 4 of 5 seeds at -200
+# by 2,000 steps, against 5 (`lean_pendulum`; `fit_budget_pendulum`: the budget alone lost the same seed).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
@@ -28,10 +29,12 @@ Pendulum-v1:
     hidden_sizes: [128, 128, 128]
     ensemble_size: 5
     background: false
+    fit_steps: 100
   learning_rate: 1.0e-3
   eta1: 0.1
   eta2: 0.1
   rollout_length: 10
+  rollout_batch_size: 500
 
 # MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
