@@ -71,12 +71,12 @@ def test_spec_parsing() -> None:
         algo_class, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
         algo_class("MlpPolicy", "Pendulum-v1", **kwargs, _init_setup_model=False)
     _, dcpu, _ = hyperparameters(AlgoSpec.parse("dcpu"), "Pendulum-v1", 1000)
-    assert (dcpu["gradient_steps"], dcpu.get("rollout_batch_size", 1000)) == (50, 1000)  # the zoo entry's, the default
+    assert (dcpu["gradient_steps"], dcpu["rollout_batch_size"]) == (50, 500)  # the zoo entry's
     for variant in ("greedy", "local-only"):  # equal compute: twice DCPU's updates and rollouts per procedure
         _, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
-        assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (100, 2000)
+        assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (100, 1000)
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("dcpu:model_kwargs={'max_epochs':50}"), "Pendulum-v1", 1000)
-    entry = {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "background": False}
+    entry = {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "background": False, "fit_steps": 100}
     assert kwargs["model_kwargs"] == {**entry, "max_epochs": 50}  # entry by entry
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
     assert kwargs["gradient_steps"] == dcpu["gradient_steps"]  # two procedures, as DCPU

@@ -15,10 +15,11 @@
 # A model fit every 100 steps, not 250: 9 of 10 main-job seeds at -200 against 7, in 1.16x the seconds side by side
 # (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_fit_every_100`, `main_job_fit_every_250`).
 # The model fits synchronously: on two cores, the fit in a worker thread (one refit behind) gave 6 of 10 main-job seeds
-# at -200 in 102 [72-120] s, the synchronous fit 8 of 10 in 127 [105-152] s (`main_job_background_2cores`, `main_job_Pendulum-v1`).
+# at -200 in 102 [72-120] s, the synchronous fit 8 of 10 in 127 [105-152] s (`main_job_background_2cores`, `main_job_synchronous_2cores`).
 # A budget of 100 minibatch steps per model fit and 500 model rollouts per procedure, against fits to early stopping
 # and 1,000: seconds to -200 51 [28-65] against 74 [37-98], SAC's 60 [46-71] in the same invocation; 4 of 5 seeds at -200
 # by 2,000 steps, against 5 (`lean_pendulum`; `fit_budget_pendulum`: the budget alone lost the same seed).
+# The main job at this entry: 7 of 10 seeds at -200 in 68 [65-81] s, against 8 of 10 in 127 [105-152] (`main_job_Pendulum-v1`).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
