@@ -591,6 +591,12 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
     assert wallclock_row(dict.fromkeys(goals.WALLCLOCK, 1.0)).endswith("| yes |")
     slow_in_one = {**dict.fromkeys(goals.WALLCLOCK, 1.0), goals.WALLCLOCK[0]: 1e6}
     assert wallclock_row(slow_in_one).endswith("| **no** |")
+    # A result with no run of today's entry cannot stand for it.
+    wall = json.loads((RESULTS / f"{goals.WALLCLOCK[0]}.json").read_text())
+    wall["runs"] = [run for run in wall["runs"] if system_name(run, wall["env"]) != "DCPU"]
+    (tmp_path / f"{goals.WALLCLOCK[0]}.json").write_text(json.dumps(wall))
+    with pytest.raises(ValueError, match="has no run of DCPU"):
+        goals.speed_goals_table(tmp_path)
     (tmp_path / "pusher.json").unlink()
     with pytest.raises(ValueError, match="pusher.json, which is missing"):
         goals.speed_goals_table(tmp_path)
