@@ -1,4 +1,4 @@
-# benchmarks/results/fit_cost_halfcheetah.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/fit_cost_halfcheetah.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/fit_cost_halfcheetah.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/fit_cost_halfcheetah.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
 # Issue 18's 30 env steps per second: the model fit is 55% of a HalfCheetah-v5 step at the zoo
 # entry (profile_HalfCheetah-v5_100000). Two cheaper fits, against lean_halfcheetah (the entry,
 # same protocol) per env step and per training second: half its 250 minibatch steps per fit,
