@@ -597,6 +597,8 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
     (tmp_path / f"{goals.WALLCLOCK[0]}.json").write_text(json.dumps(wall))
     with pytest.raises(ValueError, match="has no run of DCPU"):
         goals.speed_goals_table(tmp_path)
+    # One defect at a time: the wall-clock result whole again, then the Pusher result missing.
+    shutil.copy(RESULTS / f"{goals.WALLCLOCK[0]}.json", tmp_path)
     (tmp_path / "pusher.json").unlink()
     with pytest.raises(ValueError, match="pusher.json, which is missing"):
         goals.speed_goals_table(tmp_path)
