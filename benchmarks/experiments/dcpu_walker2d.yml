@@ -1,4 +1,4 @@
-# benchmarks/results/dcpu_walker2d.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/dcpu_walker2d.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/dcpu_walker2d.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/dcpu_walker2d.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
 # Issue 19's headline run of DCPU on Walker2d-v5 (its zoo entry), with peers_walker2d's protocol:
 # 100,000 steps, evaluation every 5,000 steps over 10 episodes, one core and thread per run.
 # A run costs about 2 core-hours on the AMD VM, longer than a sitting: one seed per
