@@ -11,7 +11,7 @@
 
 # Pendulum-v1: 64-unit actors and critics, three 128-unit layers per member (benchmarks/README.md, `backends_pendulum`, `pendulum_wallclock_xeon`),
 # 10-step model rollouts, one elite member each (`rollouts_pendulum`: the fewest failed seeds and drops of 1, 3, 5 and 10),
-# 50 updates per procedure and iteration, half the default: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1` at 3ac31ba).
+# 2 updates per procedure and env step, half the default's: as many seeds at -200 in the main job in 0.7x the time (`main_job_Pendulum-v1` at 3ac31ba).
 # A model fit every 100 steps, not 250: 9 of 10 main-job seeds at -200 against 7, in 1.16x the seconds side by side
 # (`main_job_fit_every_*_side_by_side`), within the machine's noise run alone (`main_job_fit_every_100`, `main_job_fit_every_250`).
 # The model fits synchronously: on two cores, the fit in a worker thread (one refit behind) gave 6 of 10 main-job seeds
@@ -19,12 +19,16 @@
 # A budget of 100 minibatch steps per model fit and 500 model rollouts per procedure, against fits to early stopping
 # and 1,000: seconds to -200 51 [28-65] against 74 [37-98], SAC's 60 [46-71] in the same invocation; 4 of 5 seeds at -200
 # by 2,000 steps, against 5 (`lean_pendulum`; `fit_budget_pendulum`: the budget alone lost the same seed).
-# The main job at this entry: 7 of 10 seeds at -200 in 68 [65-81] s, against 8 of 10 in 127 [105-152] (`main_job_Pendulum-v1`).
+# SAC's entropy coefficient learned from 0.1, not 1.0, and 100 updates per procedure every 50 steps, not 50 every 25 (as many
+# per step, half the iterations' rollouts and line searches): 9 of 10 main-job seeds at -200 in 64 [56-78] s, against 7 of 10
+# in 78 [72-89] s at the entry of before, the coefficient from 0.1 alone 9 of 10 in 81 [76-86] s (`main_job_Pendulum-v1`,
+# `main_job_screen_*`: one after another on one core beside a Walker2d run on the other); 500 random steps, not 250: 7 of 10 in 72 [58-80] s.
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[64, 64])"
-  gradient_steps: 50
+  train_freq: 50
+  gradient_steps: 100
   model_train_freq: 100
   model_kwargs:
     hidden_sizes: [128, 128, 128]
@@ -36,6 +40,7 @@ Pendulum-v1:
   eta2: 0.1
   rollout_length: 10
   rollout_batch_size: 500
+  ent_coef: 'auto_0.1'
 
 # MuJoCo tasks: MBPO's settings for the model-based loop (5,000 random steps before learning,
 # a model fit every 250 steps, 1-step rollouts except Hopper's schedule), the paper's Table 1
