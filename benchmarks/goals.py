@@ -39,7 +39,7 @@ RETURNS = (
 )
 
 # The Pendulum-v1 results where today's zoo entry ran beside SAC on the same core.
-WALLCLOCK = ("lean_pendulum",)
+WALLCLOCK = ("ent_coef_pendulum",)
 
 SOURCES = {
     "step_cost": "step_cost_HalfCheetah-v5",

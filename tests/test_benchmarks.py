@@ -71,17 +71,17 @@ def test_spec_parsing() -> None:
         algo_class, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
         algo_class("MlpPolicy", "Pendulum-v1", **kwargs, _init_setup_model=False)
     _, dcpu, _ = hyperparameters(AlgoSpec.parse("dcpu"), "Pendulum-v1", 1000)
-    assert (dcpu["gradient_steps"], dcpu["rollout_batch_size"]) == (50, 500)  # the zoo entry's
+    assert (dcpu["train_freq"], dcpu["gradient_steps"], dcpu["rollout_batch_size"]) == (50, 100, 500)  # the zoo entry's
     for variant in ("greedy", "local-only"):  # equal compute: twice DCPU's updates and rollouts per procedure
         _, kwargs, _ = hyperparameters(AlgoSpec.parse(variant), "Pendulum-v1", 1000)
-        assert (kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (100, 1000)
+        assert (kwargs["train_freq"], kwargs["gradient_steps"], kwargs["rollout_batch_size"]) == (50, 200, 1000)
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("dcpu:model_kwargs={'max_epochs':50}"), "Pendulum-v1", 1000)
     entry = {"hidden_sizes": [128, 128, 128], "ensemble_size": 5, "background": False, "fit_steps": 100}
     assert kwargs["model_kwargs"] == {**entry, "max_epochs": 50}  # entry by entry
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("eta2-none"), "Pendulum-v1", 1000)
     assert kwargs["gradient_steps"] == dcpu["gradient_steps"]  # two procedures, as DCPU
     _, kwargs, _ = hyperparameters(AlgoSpec.parse("mbpo-like"), "Pendulum-v1", 1000)
-    assert (kwargs["exploration"], kwargs["gradient_steps"], kwargs["real_ratio"]) == ("greedy", 500, 0.05)
+    assert (kwargs["exploration"], kwargs["gradient_steps"], kwargs["real_ratio"]) == ("greedy", 1000, 0.05)
     for peer, algo in (("tqc", "TQC"), ("crossq", "CrossQ")):
         algo_class, kwargs, source = hyperparameters(AlgoSpec.parse(peer), "Pendulum-v1", 1000)
         assert algo_class.__name__ == algo and f"hyperparams/{peer}.yml[Pendulum-v1]" in source
@@ -470,7 +470,7 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
         ["--env", "Pendulum-v1", "--algo", f"dcpu:{TINY_DCPU}", "--steps", "100"] + ["--out", str(tmp_path / "profile.json")]
     )
     profile = json.loads((tmp_path / "profile.json").read_text())
-    assert profile["iterations"] == 4  # 100 steps / train_freq 25
+    assert profile["iterations"] == 2  # 100 steps / the entry's train_freq of 50
     assert profile["transitions"] == 50  # the spec's learning_starts: the data the profile is taken at
     parts = profile["parts_per_iteration"]
     assert {"model_fit", "local_rollouts", "local_updates", "local_trust_region", "conservative_updates"} <= set(parts)

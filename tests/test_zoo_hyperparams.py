@@ -3,6 +3,7 @@
 import gymnasium as gym
 import pytest
 import yaml
+from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 from sb3_dcpu import DCPU
 from sb3_dcpu.zoo import algorithm_kwargs, default_config_path
@@ -28,6 +29,8 @@ def test_zoo_entry_builds_a_model(env_id):
         if key in ("model_kwargs", "inner_kwargs"):  # the entries given, the others at their defaults
             stored = getattr(model, key)
             assert {entry: stored[entry] for entry in value} == {e: _as_stored(v) for e, v in value.items()}, key
+        elif key == "train_freq":  # SB3 stores it as a TrainFreq
+            assert model.train_freq == TrainFreq(value, TrainFrequencyUnit.STEP), key
         else:
             assert getattr(model, key) == _as_stored(value), key
     if "env_kwargs" in entry:
