@@ -21,8 +21,9 @@
 # by 2,000 steps, against 5 (`lean_pendulum`; `fit_budget_pendulum`: the budget alone lost the same seed).
 # SAC's entropy coefficient learned from 0.1, not 1.0, and 100 updates per procedure every 50 steps, not 50 every 25 (as many
 # per step, half the iterations' rollouts and line searches): 9 of 10 main-job seeds at -200 in 65 [58-79] s a job, against 7 of 10
-# in 79 [73-91] s at the entry of before, the coefficient from 0.1 alone 9 of 10 in 83 [78-87] s (`main_job_Pendulum-v1`,
-# `main_job_screen_*`: one after another on one core beside a Walker2d run on the other); 500 random steps, not 250: 7 of 10 in 73 [61-82] s.
+# in 79 [73-91] s at the entry of before, the coefficient from 0.1 alone 9 of 10 in 83 [78-87] s (`main_job_screen_*`: one
+# after another on one core beside a Walker2d run on the other); 500 random steps, not 250: 7 of 10 in 73 [61-82] s.
+# Beside a Pusher run instead, this entry's job takes 54 [51-57] s, the same 9 seeds at -200 (`main_job_Pendulum-v1`).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
