@@ -35,7 +35,7 @@ RETURNS = (
         ("speed_halfcheetah", "dcpu"),
         ("lean_halfcheetah", "dcpu:gradient_steps=25,model_kwargs={'fit_steps':250}"),
     ),
-    ("Pusher-v5", 30_000, ("pusher", "dcpu:steps=30000"), None),
+    ("Pusher-v5", 30_000, ("pusher", "dcpu:steps=30000"), ("pusher_entry", "dcpu")),
 )
 
 # The Pendulum-v1 results where today's zoo entry ran beside SAC on the same core.

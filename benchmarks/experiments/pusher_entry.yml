@@ -1,8 +1,8 @@
-# benchmarks/results/pusher_entry.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/pusher_entry.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/pusher_entry.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/pusher_entry.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
 # Issue 18's return per env step on Pusher-v5 since the speed work: today's zoo entry with the
 # protocol of `pusher` (the runs before it: 30,000 steps, the paper's horizon of 150, evaluation
 # every 1,000 steps over 5 episodes, one core and thread per run), the same seeds.
-# About 1.2 core-hours a run on the AMD VM: --seeds N per core.
+# About a core-hour a run on the AMD VM (seed 0: 3,518 training seconds): --seeds N per core (--append).
 experiment: pusher_entry
 env: Pusher-v5
 max_episode_steps: 150
