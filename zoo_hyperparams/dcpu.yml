@@ -24,6 +24,7 @@
 # in 79 [73-91] s at the entry of before, the coefficient from 0.1 alone 9 of 10 in 83 [78-87] s (`main_job_screen_*`: one
 # after another on one core beside a Walker2d run on the other); 500 random steps, not 250: 7 of 10 in 73 [61-82] s.
 # Beside a Pusher run instead, this entry's job takes 54 [51-57] s, the same 9 seeds at -200 (`main_job_Pendulum-v1`).
+# Half of each batch real, not a tenth (`real_ratio=0.5`): 8 of 10 in 64 [60-74] s beside a Walker2d run (`main_job_screen_real_ratio`).
 Pendulum-v1:
   n_timesteps: 5000
   policy: 'MlpPolicy'
