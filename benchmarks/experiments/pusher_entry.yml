@@ -2,7 +2,7 @@
 # Issue 18's return per env step on Pusher-v5 since the speed work: today's zoo entry with the
 # protocol of `pusher` (the runs before it: 30,000 steps, the paper's horizon of 150, evaluation
 # every 1,000 steps over 5 episodes, one core and thread per run), the same seeds.
-# About a core-hour a run on the AMD VM (seed 0: 3,518 training seconds): --seeds N per core (--append).
+# About a core-hour a run on the AMD VM (3,518 - 4,058 training seconds): --seeds N per core (--append).
 experiment: pusher_entry
 env: Pusher-v5
 max_episode_steps: 150
