@@ -95,6 +95,22 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+def cpu_generation() -> str | None:
+    """
+    The CPU's family and model numbers (Linux ``/proc/cpuinfo``) and the vector instructions
+    torch's kernels use: a VM can name two generations alike ("AMD EPYC"), and they differ
+    in speed and, through their kernels, in the floats a seed gives.
+    """
+    cpuinfo = Path("/proc/cpuinfo")
+    fields = {}
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            key, _, value = line.partition(":")
+            fields.setdefault(key.strip(), value.strip())
+    numbers = f"family {fields['cpu family']} model {fields['model']}, " if {"cpu family", "model"} <= fields.keys() else ""
+    return f"{numbers}{th.backends.cpu.get_cpu_capability()}"
+
+
 def versions(packages: tuple[str, ...] = _PACKAGES) -> dict[str, str]:
     """The installed versions of ``packages`` (``"not installed"`` for one that is not)."""
     found = {}
@@ -118,6 +134,7 @@ def run_info(module: str, argv: list[str] | None = None, packages: tuple[str, ..
         "machine": {
             "platform": platform.platform(),
             "cpu": cpu_model(),
+            "cpu_generation": cpu_generation(),
             "logical_cpus": os.cpu_count(),
             "torch_threads": th.get_num_threads(),
             "python": platform.python_version(),

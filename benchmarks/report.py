@@ -400,8 +400,14 @@ def _provenance(result: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
     if used and None not in used:
         invocations = [invocations[i] for i in sorted(used)]
     # Seeds grown in sittings can run on different machines: each is named, in order of use.
-    machines = [f"{inv['machine']['cpu']} ({inv['machine']['logical_cpus']} CPUs)" for inv in invocations]
+    machines = [machine_name(inv["machine"]) for inv in invocations]
     return invocations, " and ".join(dict.fromkeys(machines))
+
+
+def machine_name(machine: dict[str, Any]) -> str:
+    """A result's machine as the pages name it: its CPU, the generation where it was recorded, and its logical CPUs."""
+    generation = f"{machine['cpu_generation']}; " if machine.get("cpu_generation") else ""
+    return f"{machine['cpu']} ({generation}{machine['logical_cpus']} CPUs)"
 
 
 def _at_commit(invocation: dict[str, Any]) -> str:

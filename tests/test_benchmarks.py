@@ -1211,6 +1211,19 @@ def test_a_dcpu_run_is_named_by_how_it_differs_from_the_zoo_entry_of_today() -> 
     }
 
 
+def test_two_generations_under_one_cpu_name_are_told_apart(tmp_path: Path) -> None:
+    result = _curve_result("Pendulum-v1", [("SAC", 0, [0, 5], 0.01), ("SAC", 1, [0, 6], 0.01)])
+    zen5 = {"cpu": "AMD EPYC", "cpu_generation": "family 26 model 2, AVX512", "logical_cpus": 2}
+    result["invocations"][0]["machine"] = dict(zen5, cpu_generation="family 23 model 49, AVX2")
+    result["invocations"].append({"command": "cmd --append", "commit": "b" * 40, "machine": zen5})
+    result["runs"][1]["invocation"] = 1
+    (tmp_path / "grown.json").write_text(json.dumps(result))
+    page = report.report(tmp_path, experiments=tmp_path)
+    assert "on AMD EPYC (family 23 model 49, AVX2; 2 CPUs) and AMD EPYC (family 26 model 2, AVX512; 2 CPUs)." in page
+    recorded = common.run_info("benchmarks.main_job", [])["machine"]["cpu_generation"]
+    assert recorded.endswith(torch.backends.cpu.get_cpu_capability())
+
+
 def test_a_result_grown_on_two_machines_names_both(tmp_path: Path) -> None:
     result = _curve_result("Pendulum-v1", [("SAC", 0, [0, 5], 0.01), ("SAC", 1, [0, 6], 0.01), ("SAC", 2, [0, 7], 0.01)])
     other = {"command": "cmd --append", "commit": "b" * 40, "machine": {"cpu": "other cpu", "logical_cpus": 4}}

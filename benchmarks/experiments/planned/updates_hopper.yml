@@ -3,8 +3,9 @@
 # table does it (benchmarks page, last section): the zoo entry's 25 policy updates per procedure
 # every 25 env steps (2 per env step) against the package default's 100 (8 per env step), the
 # rest the entry's. Both in one file, each seed's pair run at the same time on the two cores of
-# one machine (one core and thread a run), because training seconds on this VM vary between
-# sittings by up to 2x (the same run took 517 s to 10,000 steps in one, 230 s in another).
+# one machine (one core and thread a run): this project's VMs, all named "AMD EPYC", differ in
+# generation (an AVX2 one, an AVX-512 one: `cpu_generation` in the file), and the same run took
+# 517 s to 10,000 steps on the first and 223 s on the second.
 # Evaluation every 5,000 steps over 10 episodes; each run's budget takes it past 1,500
 # training seconds. About 1 core-hour a seed (both runs) on the AMD VM.
 experiment: updates_hopper
