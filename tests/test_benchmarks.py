@@ -1211,6 +1211,16 @@ def test_a_dcpu_run_is_named_by_how_it_differs_from_the_zoo_entry_of_today() -> 
     }
 
 
+def test_a_run_in_a_worker_process_is_the_run_in_process(tmp_path: Path) -> None:
+    returns = {}
+    for workers in (1, 2):
+        argv = ["--env", "Pendulum-v1", "--algos", f"dcpu:{TINY_DCPU}", "--seeds", "0", "1", "--steps", "100"]
+        argv += ["--eval-freq", "50", "--eval-episodes", "1", "--out-dir", str(tmp_path / str(workers))]
+        result = sample_efficiency.main([*argv, "--experiment", "x", "--workers", str(workers), "--threads", "1"])
+        returns[workers] = [[point["return"] for point in run["points"]] for run in result["runs"]]
+    assert returns[1] == returns[2] and returns[1][0] != returns[1][1]
+
+
 def test_two_generations_under_one_cpu_name_are_told_apart(tmp_path: Path) -> None:
     result = _curve_result("Pendulum-v1", [("SAC", 0, [0, 5], 0.01), ("SAC", 1, [0, 6], 0.01)])
     zen5 = {"cpu": "AMD EPYC", "cpu_generation": "family 26 model 2, AVX512", "logical_cpus": 2}
