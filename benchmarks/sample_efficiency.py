@@ -13,8 +13,9 @@ summarizes its trust regions (:func:`benchmarks.trust_region.summarize`, per pro
 often the policy handed on went past eta, and how often an active trust region ended in band.
 
 Every run is pinned to one core (``--workers 2`` runs two at a time, each on its own core; one
-worker pins itself to the idlest core it may use) with ``--threads`` torch threads; the JSON
-records which. ``--append`` adds runs to an existing experiment
+worker pins itself to the idlest core it may use; a worker ends when the process that started
+it is killed, so that stopping a benchmark frees its cores) with ``--threads`` torch threads;
+the JSON records which. ``--append`` adds runs to an existing experiment
 file (a run with the same label and seed is replaced), so that an experiment can be grown;
 it refuses a file whose runs are of another code version
 (:func:`benchmarks.common.code_version`), so that a file's figures come from one code.
@@ -39,6 +40,7 @@ import json
 import multiprocessing
 import os
 import shutil
+import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -355,6 +357,18 @@ def _pin_to_core(cores: Any) -> None:
     # Each worker takes one core of its own, so that parallel runs do not share one.
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {cores.get()})
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def _exit_with_parent(parent: int, poll_seconds: float = 1.0) -> None:
+    """
+    End this worker once ``parent`` is gone: a pool's workers outlive a killed parent, and
+    would go on taking the cores of the next runs. Its last checkpoint is whole (saves are
+    atomic), so ``--resume`` continues it.
+    """
+    while os.getppid() == parent:
+        time.sleep(poll_seconds)
+    os._exit(1)
 
 
 def time_unit(result: dict[str, Any]) -> tuple[float, str]:

@@ -7,10 +7,13 @@ import inspect
 import itertools
 import json
 import math
+import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -1219,6 +1222,45 @@ def test_a_run_in_a_worker_process_is_the_run_in_process(tmp_path: Path) -> None
         result = sample_efficiency.main([*argv, "--experiment", "x", "--workers", str(workers), "--threads", "1"])
         returns[workers] = [[point["return"] for point in run["points"]] for run in result["runs"]]
     assert returns[1] == returns[2] and returns[1][0] != returns[1][1]
+
+
+POOL_OF_ONE_SLEEPING_WORKER = """
+import multiprocessing, os, time
+from concurrent.futures import ProcessPoolExecutor
+from benchmarks import sample_efficiency
+
+if __name__ == "__main__":
+    context = multiprocessing.get_context("spawn")
+    cores = context.Manager().Queue()
+    cores.put(sorted(os.sched_getaffinity(0))[0])
+    with ProcessPoolExecutor(1, context, initializer=sample_efficiency._pin_to_core, initargs=(cores,)) as pool:
+        print(pool.submit(os.getpid).result(), flush=True)
+        pool.submit(time.sleep, 600).result()
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="the workers' pinning needs Linux's sched_setaffinity")
+def test_a_worker_ends_when_the_benchmark_is_killed() -> None:
+    command = [sys.executable, "-c", POOL_OF_ONE_SLEEPING_WORKER]
+    parent = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        worker = int(parent.stdout.readline())
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 30
+        while _alive(worker) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not _alive(worker)
+    finally:
+        os.killpg(parent.pid, signal.SIGKILL)  # the pool's queue manager, and the worker if the test failed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
 
 
 def test_two_generations_under_one_cpu_name_are_told_apart(tmp_path: Path) -> None:
