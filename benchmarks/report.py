@@ -332,7 +332,10 @@ TABLES = {
 CONFIGURED = {"sample_efficiency": "benchmarks.sample_efficiency", "trust_region": "benchmarks.trust_region"}
 # Configurations compared at equal training seconds (benchmarks/per_second.py): the result
 # files of one task and machine type, and the budgets in training seconds.
-PER_SECOND = ((("dcpu_halfcheetah", "lean_halfcheetah", "fit_cost_halfcheetah"), (1_000, 2_000, 3_500)),)
+PER_SECOND = (
+    (("dcpu_halfcheetah", "lean_halfcheetah", "fit_cost_halfcheetah"), (1_000, 2_000, 3_500)),
+    (("updates_hopper",), (1_000, 2_000, 2_500)),
+)
 # The plot beside a result file, by kind: its alt text.
 PLOTS = {
     "sample_efficiency": "{env}: return against env steps and seconds",

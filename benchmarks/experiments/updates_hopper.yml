@@ -1,4 +1,4 @@
-# benchmarks/results/updates_hopper.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/updates_hopper.yml --workers 2 --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/updates_hopper.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/updates_hopper.yml --workers 2 --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings, --append for later seeds)
 # Issue 18's update count by return per training second on Hopper-v5, as the HalfCheetah-v5
 # table does it (benchmarks page, last section): the zoo entry's 25 policy updates per procedure
 # every 25 env steps (2 per env step) against the package default's 100 (8 per env step), the
