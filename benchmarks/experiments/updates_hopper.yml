@@ -6,8 +6,8 @@
 # one machine (one core and thread a run): this project's VMs, all named "AMD EPYC", differ in
 # generation (an AVX2 one, an AVX-512 one: `cpu_generation` in the file), and the same run took
 # 517 s to 10,000 steps on the first and 223 s on the second.
-# Evaluation every 5,000 steps over 10 episodes; each run's budget takes it past 1,500
-# training seconds. About 1 core-hour a seed (both runs) on the AMD VM.
+# Evaluation every 5,000 steps over 10 episodes; each run's budget takes it past 2,000
+# training seconds. About 1.5 core-hours a seed (both runs) on the AVX-512 VM.
 experiment: updates_hopper
 env: Hopper-v5
 algos:
