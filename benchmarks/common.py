@@ -85,28 +85,29 @@ def set_threads(threads: int) -> None:
         th.set_num_threads(threads)
 
 
-def cpu_model() -> str:
-    """The CPU's model name (Linux ``/proc/cpuinfo``), else what ``platform`` says."""
+def _cpuinfo() -> dict[str, str]:
+    """The first CPU's fields in Linux ``/proc/cpuinfo`` (empty elsewhere)."""
     cpuinfo = Path("/proc/cpuinfo")
+    fields: dict[str, str] = {}
     if cpuinfo.exists():
         for line in cpuinfo.read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown"
+            key, _, value = line.partition(":")
+            fields.setdefault(key.strip(), value.strip())
+    return fields
 
 
-def cpu_generation() -> str | None:
+def cpu_model() -> str:
+    """The CPU's model name (Linux ``/proc/cpuinfo``), else what ``platform`` says."""
+    return _cpuinfo().get("model name") or platform.processor() or "unknown"
+
+
+def cpu_generation() -> str:
     """
     The CPU's family and model numbers (Linux ``/proc/cpuinfo``) and the vector instructions
     torch's kernels use: a VM can name two generations alike ("AMD EPYC"), and they differ
     in speed and, through their kernels, in the floats a seed gives.
     """
-    cpuinfo = Path("/proc/cpuinfo")
-    fields = {}
-    if cpuinfo.exists():
-        for line in cpuinfo.read_text().splitlines():
-            key, _, value = line.partition(":")
-            fields.setdefault(key.strip(), value.strip())
+    fields = _cpuinfo()
     numbers = f"family {fields['cpu family']} model {fields['model']}, " if {"cpu family", "model"} <= fields.keys() else ""
     return f"{numbers}{th.backends.cpu.get_cpu_capability()}"
 
