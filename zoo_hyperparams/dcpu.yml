@@ -85,7 +85,8 @@ Pusher-v5:
 # 2 per env step in all, against the default's 8) and 250 minibatch steps per model fit (one per
 # env step, against Pusher's 4): on HalfCheetah-v5 the full counts' return at 100,000 steps in a
 # quarter of the wall-clock, behind per step before that (`lean_halfcheetah` against
-# `dcpu_halfcheetah`); on Hopper-v5 at 10,000 steps neither count is ahead (`utd_hopper`).
+# `dcpu_halfcheetah`); on Hopper-v5, side by side, 940 [757-2,908] against 501 [311-1,026] after 2,000 training
+# seconds, ranges overlapping, and 1,222 [1,020-2,726] at 70,000 steps against 334 [326-481] at 50,000 (`updates_hopper`).
 HalfCheetah-v5:
   n_timesteps: 100000
   policy: 'MlpPolicy'
