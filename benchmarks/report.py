@@ -293,6 +293,12 @@ def main_job_table(result: dict[str, Any]) -> str:
     seconds = _median_range([run["train_seconds"] for run in runs], "{:,.0f}")
     job_seconds = _median_range([run["job_seconds"] for run in runs], "{:,.0f}")
     returns = _median_range([run["mean_return"] for run in runs], "{:,.0f}")
+    # Older jobs trained for all their timesteps and recorded no stopping return.
+    steps = _median_range([run.get("steps", result["timesteps"]) for run in runs], "{:,.0f}")
+    stop_at = runs[0].get("stop_at")
+    budget = f"{result['timesteps']:,} env steps"
+    if stop_at is not None:
+        budget = f"at most {budget}, stopping at a check ≥ {stop_at:g}"
     # Older results did not record the load or the hyperparameters: their cells say so.
     loads = [run["load_average"] for run in runs if "load_average" in run]
     load = _median_range(loads, "{:.1f}") if len(loads) == len(runs) else "not recorded"
@@ -303,13 +309,13 @@ def main_job_table(result: dict[str, Any]) -> str:
         settings = ", ".join(f"`{key}={value!r}`" for key, value in kwargs.items()) or "none"
         ran_with = f"Hyperparameters ({runs[0]['hyperparameters_from']}): {settings}."
     lines = [
-        f"**The main job** (`python -m sb3_dcpu`, {result['env']}, {result['timesteps']} env steps, its zoo entry and "
+        f"**The main job** (`python -m sb3_dcpu`, {result['env']}, {budget}, its zoo entry and "
         f"one torch thread, on {result['cores']} core(s); deterministic evaluation over 10 episodes):",
         "",
-        f"| seeds | training seconds | whole job's seconds | load average at each start | final return | "
+        f"| seeds | env steps | training seconds | whole job's seconds | load average at each start | final return | "
         f"seeds ≥ {result['threshold']:g} |",
-        "| --- | --- | --- | --- | --- | --- |",
-        f"| {' '.join(str(run['seed']) for run in runs)} | {seconds} | {job_seconds} | {load} | {returns} | "
+        "| --- | --- | --- | --- | --- | --- | --- |",
+        f"| {' '.join(str(run['seed']) for run in runs)} | {steps} | {seconds} | {job_seconds} | {load} | {returns} | "
         f"{sum(run['mean_return'] >= result['threshold'] for run in runs)} of {len(runs)} |",
         "",
         ran_with,

@@ -1,12 +1,15 @@
 """The main job: train DCPU on a task with a progress bar, then evaluate it.
 
-Usage: ``python -m sb3_dcpu [--env Pendulum-v1] [--timesteps 2000] [--seed 0] [--save PATH]``
+Usage: ``python -m sb3_dcpu [--env Pendulum-v1] [--timesteps 3000] [--stop-at -200] [--seed 0] [--save PATH]``
 
 DCPU runs with the zoo entry for the env (``zoo_hyperparams/dcpu.yml``) where there is one,
 on the env made with the entry's ``env_kwargs`` (as rl_zoo3 makes it), and with one torch
-thread, so that a seed gives the same run on a machine whatever else it is doing. Where the
-benchmark suite has measured SAC on the env, the result line says how many env steps SAC
-needed to first reach the same return.
+thread, so that a seed gives the same run on a machine whatever else it is doing. Training
+stops once the deterministic policy reaches the task's return on a check of its own episodes
+(SB3's ``EvalCallback`` with ``StopTrainingOnRewardThreshold``), ``--timesteps`` steps at the
+most; the final evaluation runs on other episodes, so its figure is not the one that stopped
+the run. Where the benchmark suite has measured SAC on the env, the result line says how many
+env steps SAC needed to first reach the same return.
 """
 
 import argparse
@@ -18,29 +21,53 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_dcpu import DCPU
 from sb3_dcpu.zoo import default_config_path, zoo_entry, zoo_env_kwargs
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+# Pendulum-v1's spec has no reward_threshold; -200 is the return this project's benchmarks
+# count it solved at. Other tasks stop at their spec's reward_threshold, where it has one.
+SOLVED_AT = {"Pendulum-v1": -200.0}
+# The checks' episodes start from other states than the final evaluation's.
+CHECK_SEED_OFFSET, EVAL_SEED_OFFSET = 20_000, 10_000
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m sb3_dcpu", description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="Pendulum-v1", help="Gymnasium env id (default: Pendulum-v1)")
-    parser.add_argument("--timesteps", type=int, default=2000, help="real env steps to train for (default: 2000)")
+    parser.add_argument("--timesteps", type=int, default=3000, help="most real env steps to train for (default: 3000)")
+    parser.add_argument(
+        "--stop-at",
+        default="auto",
+        help="stop once a check reaches this return; 'none': never (default: -200 on Pendulum-v1, else the spec's threshold)",
+    )
+    parser.add_argument("--check-freq", type=int, default=500, help="env steps between two checks (default: 500)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation (default: 10)")
+    parser.add_argument(
+        "--eval-episodes", type=int, default=10, help="episodes of each check and of the final evaluation (default: 10)"
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default: 1, reproducible)")
     parser.add_argument("--save", default=None, help="where to save the trained model (.zip), optional")
     parser.add_argument("--device", default="auto", help="torch device (default: auto)")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity: 1 prints the training logs")
     args = parser.parse_args(argv)
-    for name in ("timesteps", "eval_episodes", "threads"):
+    for name in ("timesteps", "eval_episodes", "threads", "check_freq"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')}={getattr(args, name)} must be >= 1")
+    if args.stop_at.lower() == "none":
+        args.stop_at = None
+    elif args.stop_at == "auto":
+        args.stop_at = solved_at(args.env)
+    else:
+        try:
+            args.stop_at = float(args.stop_at)
+        except ValueError:
+            parser.error(f"--stop-at={args.stop_at} is neither a return nor 'none' (or 'auto', the task's)")
     return args
 
 
@@ -51,6 +78,11 @@ def hyperparameters(env_id: str) -> tuple[dict[str, Any], str]:
     except FileNotFoundError:
         entry = None
     return (entry, "its zoo entry") if entry is not None else ({}, "DCPU's defaults")
+
+
+def solved_at(env_id: str) -> float | None:
+    """The return the job stops at by default: :data:`SOLVED_AT`, else the spec's ``reward_threshold``."""
+    return SOLVED_AT.get(env_id, gym.spec(env_id).reward_threshold)
 
 
 def make_env(env_id: str) -> gym.Env:
@@ -86,29 +118,48 @@ def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | N
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """
-    Run the job and return its figures: ``env``, ``timesteps``, ``seed``, ``hyperparameters``
-    (the keyword arguments DCPU ran with) and where they came from, ``train_seconds``,
-    ``mean_return`` and ``std_return``.
+    Run the job and return its figures: ``env``, ``timesteps`` (the most it trains for),
+    ``steps`` (what it trained for), ``stop_at``, ``seed``, ``hyperparameters`` (the keyword
+    arguments DCPU ran with) and where they came from, ``train_seconds``, ``mean_return`` and
+    ``std_return``.
 
     :param argv: The command line (default: this process's arguments).
     """
     args = parse_args(argv)
     th.set_num_threads(args.threads)
     kwargs, source = hyperparameters(args.env)
+    threshold = args.stop_at
     model = DCPU("MlpPolicy", make_env(args.env), seed=args.seed, device=args.device, verbose=args.verbose, **kwargs)
+    callback = None
+    if threshold is not None:
+        check_env = DummyVecEnv([lambda: Monitor(make_env(args.env))])
+        check_env.seed(args.seed + CHECK_SEED_OFFSET)
+        callback = EvalCallback(
+            check_env,
+            callback_on_new_best=StopTrainingOnRewardThreshold(threshold),
+            n_eval_episodes=args.eval_episodes,
+            eval_freq=args.check_freq,
+            verbose=0,
+        )
     start = time.perf_counter()
-    model.learn(args.timesteps, progress_bar=True)
+    model.learn(args.timesteps, callback=callback, progress_bar=True)
     seconds = time.perf_counter() - start
+    steps = model.num_timesteps
     if args.save:
         model.save(args.save)
         print(f"Saved the model to {args.save}")
     eval_env = Monitor(make_env(args.env))
-    eval_env.reset(seed=args.seed + 10_000)
+    eval_env.reset(seed=args.seed + EVAL_SEED_OFFSET)
     mean_return, std_return = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
+    if threshold is None:
+        stopped = ""
+    elif steps < args.timesteps:
+        stopped = f", stopped at a check >= {threshold:g}"
+    else:
+        stopped = f", no check reached {threshold:g}"
     print(
-        f"DCPU on {args.env} ({source}): {args.timesteps} env steps in {seconds:.0f} s "
-        f"({args.timesteps / seconds:.1f} steps/s); deterministic evaluation over "
-        f"{args.eval_episodes} episodes: {mean_return:.1f} +/- {std_return:.1f}"
+        f"DCPU on {args.env} ({source}): {steps} env steps in {seconds:.0f} s ({steps / seconds:.1f} steps/s{stopped}); "
+        f"deterministic evaluation over {args.eval_episodes} other episodes: {mean_return:.1f} +/- {std_return:.1f}"
     )
     sac = sac_steps_to(args.env, mean_return)
     if sac is not None:
@@ -116,6 +167,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     return {
         "env": args.env,
         "timesteps": args.timesteps,
+        "steps": steps,
+        "stop_at": threshold,
         "seed": args.seed,
         "hyperparameters": kwargs,
         "hyperparameters_from": source,

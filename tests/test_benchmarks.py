@@ -452,14 +452,16 @@ def test_main_job_benchmark_runs_the_job_per_seed_and_counts_the_seeds_at_the_th
     entry = job_hyperparameters("Pendulum-v1")[0]
     assert all(run["hyperparameters"] == entry for run in result["runs"])
     table = report.report(tmp_path)
-    assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, 60 env steps" in table and "| 2 of 2 |" in table
+    assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, at most 60 env steps, stopping at a check ≥ -200" in table
+    assert "| 0 1 | 100 [100–100] |" in table and "| 2 of 2 |" in table  # no check: each to its 50-step iteration's end
     assert f"Hyperparameters (its zoo entry): `policy_kwargs={entry['policy_kwargs']!r}`" in table
     assert "| 0.9 [0.2–1.5] |" in table  # the load averages' median and range
     # A result written before the job recorded them says so rather than guessing.
     for run in result["runs"]:
-        del run["hyperparameters"], run["load_average"]
+        del run["hyperparameters"], run["load_average"], run["steps"], run["stop_at"]
     table = report.main_job_table(result)
     assert "| not recorded |" in table and "Hyperparameters: not recorded in this result" in table
+    assert "Pendulum-v1, 60 env steps," in table and "| 0 1 | 60 [60–60] |" in table  # older jobs trained for all
 
 
 def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:

@@ -556,8 +556,32 @@ def test_main_entry_point(capsys):
     out = capsys.readouterr().out
     assert (figures["env"], figures["timesteps"], figures["seed"]) == ("Pendulum-v1", 75, 0)
     assert f"{figures['mean_return']:.1f} +/- {figures['std_return']:.1f}" in out
-    assert "DCPU on Pendulum-v1 (its zoo entry)" in out and "deterministic evaluation over 1 episodes" in out
+    assert "DCPU on Pendulum-v1 (its zoo entry)" in out and "deterministic evaluation over 1 other episodes" in out
     assert th.get_num_threads() == 1
+    # No check in 75 steps, so the job trains to the end of the entry's 50-step iteration; -200 is Pendulum's solved return.
+    assert (figures["steps"], figures["stop_at"]) == (100, -200.0) and "100 env steps in" in out
+
+
+@pytest.mark.parametrize(
+    ("stop_at", "steps", "said"),
+    [("-1e9", 50, "stopped at a check >= -1e+09"), ("1e9", 150, "no check reached 1e+09"), ("none", 150, "steps/s);")],
+)
+def test_main_job_stops_at_the_first_check_that_reaches_its_return(capsys, stop_at, steps, said):
+    from sb3_dcpu.__main__ import main
+
+    figures = main(["--timesteps", "150", "--check-freq", "50", f"--stop-at={stop_at}", "--eval-episodes", "1"])
+    out = capsys.readouterr().out
+    assert figures["steps"] == steps and f"{steps} env steps in" in out and said in out
+    assert figures["stop_at"] == (None if stop_at == "none" else float(stop_at))
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--stop-at", "fast"), ("--check-freq", "0")])
+def test_main_job_refuses_a_bad_option(capsys, flag, value):
+    from sb3_dcpu.__main__ import main
+
+    with pytest.raises(SystemExit):
+        main([f"{flag}={value}"])
+    assert f"{flag}={value}" in capsys.readouterr().err
 
 
 def test_main_job_reads_sacs_steps_from_the_suite(tmp_path):
