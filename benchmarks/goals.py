@@ -5,7 +5,7 @@ footer, whose own footer on the benchmarks page gives its command): the cost of 
 step on HalfCheetah-v5 against SAC's in the same run (``step_cost_HalfCheetah-v5.json``),
 the seconds to -200 on Pendulum-v1 against SAC's beside it (:data:`WALLCLOCK`: the results
 with runs of today's zoo entry and SAC side by side, each ratio shown, the goal met only if all
-meet it), the main job over ten seeds (``main_job_Pendulum-v1.json``) and the return per env
+meet it), the main job over its seeds (``main_job_Pendulum-v1.json``) and the return per env
 step that the speed settings must not lose (:data:`RETURNS`: the runs before the speed work
 and since).
 """

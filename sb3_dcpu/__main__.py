@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     kwargs, source = hyperparameters(args.env)
     threshold = args.stop_at
     model = DCPU("MlpPolicy", make_env(args.env), seed=args.seed, device=args.device, verbose=args.verbose, **kwargs)
-    callback = None
+    callback: EvalCallback | None = None
     if threshold is not None:
         check_env = DummyVecEnv([lambda: Monitor(make_env(args.env))])
         check_env.seed(args.seed + CHECK_SEED_OFFSET)
@@ -151,9 +151,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     eval_env = Monitor(make_env(args.env))
     eval_env.reset(seed=args.seed + EVAL_SEED_OFFSET)
     mean_return, std_return = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
-    if threshold is None:
+    if callback is None:
         stopped = ""
-    elif steps < args.timesteps:
+    elif callback.best_mean_reward >= threshold:
         stopped = f", stopped at a check >= {threshold:g}"
     else:
         stopped = f", no check reached {threshold:g}"

@@ -577,11 +577,12 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
         run["mean_return"], run["train_seconds"], run["job_seconds"] = -150.0, 30.0, 59.0
     (tmp_path / "main_job_Pendulum-v1.json").write_text(json.dumps(job))
     row = next(line for line in goals.speed_goals_table(tmp_path).splitlines() if line.startswith("| main job"))
-    assert row.endswith("| 59 [59–59]; 10 of 10 | < 60; every seed | yes |")  # the whole job's seconds
+    seeds = len(job["runs"])
+    assert row.endswith(f"| 59 [59–59]; {seeds} of {seeds} | < 60; every seed | yes |")  # the whole job's seconds
     job["runs"][0]["job_seconds"] = 61.0  # one seed's job over a minute, though it trained in 30 s
     (tmp_path / "main_job_Pendulum-v1.json").write_text(json.dumps(job))
     row = next(line for line in goals.speed_goals_table(tmp_path).splitlines() if line.startswith("| main job"))
-    assert row.endswith("| 59 [59–61]; 10 of 10 | < 60; every seed | **no** |")
+    assert row.endswith(f"| 59 [59–61]; {seeds} of {seeds} | < 60; every seed | **no** |")
 
     # The wall-clock goal is met only where the entry beat SAC in every side-by-side result.
     def wallclock_row(seconds: dict[str, float]) -> str:
