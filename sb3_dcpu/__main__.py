@@ -128,15 +128,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(argv)
     th.set_num_threads(args.threads)
     kwargs, source = hyperparameters(args.env)
-    threshold = args.stop_at
     model = DCPU("MlpPolicy", make_env(args.env), seed=args.seed, device=args.device, verbose=args.verbose, **kwargs)
     callback: EvalCallback | None = None
-    if threshold is not None:
+    if args.stop_at is not None:
         check_env = DummyVecEnv([lambda: Monitor(make_env(args.env))])
         check_env.seed(args.seed + CHECK_SEED_OFFSET)
         callback = EvalCallback(
             check_env,
-            callback_on_new_best=StopTrainingOnRewardThreshold(threshold),
+            callback_on_new_best=StopTrainingOnRewardThreshold(args.stop_at),
             n_eval_episodes=args.eval_episodes,
             eval_freq=args.check_freq,
             verbose=0,
@@ -153,10 +152,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     mean_return, std_return = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
     if callback is None:
         stopped = ""
-    elif callback.best_mean_reward >= threshold:
-        stopped = f", stopped at a check >= {threshold:g}"
+    elif callback.best_mean_reward >= args.stop_at:
+        stopped = f", stopped at a check >= {args.stop_at:g}"
     else:
-        stopped = f", no check reached {threshold:g}"
+        stopped = f", no check reached {args.stop_at:g}"
     print(
         f"DCPU on {args.env} ({source}): {steps} env steps in {seconds:.0f} s ({steps / seconds:.1f} steps/s{stopped}); "
         f"deterministic evaluation over {args.eval_episodes} other episodes: {mean_return:.1f} +/- {std_return:.1f}"
@@ -168,7 +167,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "env": args.env,
         "timesteps": args.timesteps,
         "steps": steps,
-        "stop_at": threshold,
+        "stop_at": args.stop_at,
         "seed": args.seed,
         "hyperparameters": kwargs,
         "hyperparameters_from": source,
