@@ -8,15 +8,18 @@ nothing but a clone of ``main``: a 100,000-step run that needs three sittings wo
     python -m benchmarks.carry unpack CKPT    # at the start of the next, then --resume as before
 
 ``pack`` (once the runs have stopped: a run saving meanwhile deletes the save being read)
-copies the newest save of every run under ``CKPT`` (each folder with a ``curve.json``
-of :class:`benchmarks.sample_efficiency.Checkpoint`, which names the save's ``step_<N>``
-folder; a run of a checkout older than those folders is its own save, as the peers' result
-files were made and are appended to) into ``benchmarks/sittings/``, in the
-same folders, small enough to commit: the replay buffer without its unfilled rows and without
-the next observations that are the following row's observation, compressed
-(``replay_buffer.xz``). The buffer it writes is read back and compared with the saved one,
-array for array, before it replaces the older copy. ``unpack`` writes the files back as
-``--resume`` reads them, the replay buffer equal to the saved one; a run whose save under
+copies the newest save of every run under ``CKPT`` (each folder with a ``curve.json``) into
+``benchmarks/sittings/``, in the same folders, small enough to commit. A run of
+:class:`benchmarks.sample_efficiency.Checkpoint` (its ``curve.json`` names the save's
+``step_<N>`` folder; a run of a checkout older than those folders is its own save, as the
+peers' result files were made and are appended to) is copied as its model and its replay
+buffer without the unfilled rows and without the next observations that are the following
+row's observation, compressed (``replay_buffer.xz``); the buffer it writes is read back and
+compared with the saved one, array for array, before it replaces the older copy. A run of
+:class:`benchmarks.mbrl_mbpo.Checkpoint` (``"layout": "state.pt"``) is one pickle of
+mbrl-lib's objects, which this venv cannot unpickle: it is compressed whole
+(``state.pt.xz``) and read back byte for byte. ``unpack`` writes the files back as
+``--resume`` reads them, equal to the saved ones; a run whose save under
 ``CKPT`` is as new or newer is left alone, as ``pack`` leaves a copy as new or newer. A
 ``curve.json`` whose save's files are gone (a machine restored without them) counts as no
 save, so the copy is written over it. A finished run's copy is deleted with
@@ -38,9 +41,12 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from benchmarks.common import replace_atomically
 
 SITTINGS = Path(__file__).parent / "sittings"
-# The files of a whole save: under --checkpoint-dir, and as pack_run copies it.
-SAVE_FILES = ("model.zip", "replay_buffer.pkl")
-COPY_FILES = ("model.zip", "replay_buffer.xz")
+# The files of a whole save, by the layout its curve.json names: under --checkpoint-dir, and as
+# pack_run copies them. "sb3": benchmarks.sample_efficiency's runs; "state.pt": benchmarks.mbrl_mbpo's.
+LAYOUTS = {
+    "sb3": {"save": ("model.zip", "replay_buffer.pkl"), "copy": ("model.zip", "replay_buffer.xz")},
+    "state.pt": {"save": ("state.pt",), "copy": ("state.pt.xz",)},
+}
 
 
 def _rows(buffer: ReplayBuffer) -> int:
@@ -131,44 +137,67 @@ def _save(curve: dict[str, Any]) -> str:
     return curve.get("folder", "")
 
 
-def _held_steps(run: Path, files: tuple[str, ...]) -> int | None:
+def _files(curve: dict[str, Any], side: str) -> tuple[str, ...]:
+    """The files of the save ``curve`` names: under ``--checkpoint-dir`` (``side="save"``) or as copied (``"copy"``)."""
+    return LAYOUTS[curve.get("layout", "sb3")][side]
+
+
+def _held_steps(run: Path, side: str) -> int | None:
     """
     The steps of the save ``run`` holds, ``None`` if it holds none: no ``curve.json``, or one
-    whose save lacks any of ``files``.
+    whose save lacks any of its files.
 
     :param run: A run folder, under ``--checkpoint-dir`` or ``benchmarks/sittings/``.
-    :param files: The files a whole save has there.
+    :param side: ``"save"`` (under ``--checkpoint-dir``) or ``"copy"`` (as :func:`pack_run` writes it).
     """
     if not (run / "curve.json").exists():
         return None
     curve = json.loads((run / "curve.json").read_text())
     save = run / _save(curve)
-    return curve["steps"] if all((save / name).exists() for name in files) else None
+    return curve["steps"] if all((save / name).exists() for name in _files(curve, side)) else None
 
 
-def pack_run(run: Path, to: Path) -> bool:
-    """
-    Copy ``run``'s newest save into ``to`` (its replay buffer compacted), replacing what
-    ``to`` held, unless ``to`` holds a copy as new or newer; ``True`` if it was written.
-
-    :param run: A run folder of ``--checkpoint-dir``.
-    :param to: The folder its copy goes to.
-    """
-    held = _held_steps(to, COPY_FILES)
-    if held is not None and held >= _steps(run):
-        return False
-    folder = _save(json.loads((run / "curve.json").read_text()))
-    save = run / folder
+def _compressed_buffer(save: Path) -> bytes:
+    """``save``'s replay buffer as ``replay_buffer.xz`` holds it, once it is checked to expand to the saved one."""
     buffer = load_from_pkl(save / "replay_buffer.pkl")
     data = lzma.compress(pickle.dumps(compact(buffer), protocol=pickle.HIGHEST_PROTOCOL), preset=6)
     differ = _differences(buffer, expand(pickle.loads(lzma.decompress(data))))
     if differ:
         raise ValueError(f"{save}: its replay buffer's compact copy differs in {', '.join(differ)}; nothing was written.")
+    return data
+
+
+def _compressed_state(save: Path) -> bytes:
+    """``save``'s ``state.pt`` as ``state.pt.xz`` holds it, once it is checked to decompress to the same bytes."""
+    saved = (save / "state.pt").read_bytes()
+    data = lzma.compress(saved, preset=6)
+    if lzma.decompress(data) != saved:
+        raise ValueError(f"{save}: its state.pt's compressed copy does not read back as it; nothing was written.")
+    return data
+
+
+def pack_run(run: Path, to: Path) -> bool:
+    """
+    Copy ``run``'s newest save into ``to`` (compacted and compressed), replacing what ``to``
+    held, unless ``to`` holds a copy as new or newer; ``True`` if it was written.
+
+    :param run: A run folder of ``--checkpoint-dir``.
+    :param to: The folder its copy goes to.
+    """
+    held = _held_steps(to, "copy")
+    if held is not None and held >= _steps(run):
+        return False
+    curve = json.loads((run / "curve.json").read_text())
+    folder, save = _save(curve), run / _save(curve)
+    if curve.get("layout", "sb3") == "sb3":
+        copied = {"model.zip": (save / "model.zip").read_bytes(), "replay_buffer.xz": _compressed_buffer(save)}
+    else:
+        copied = {"state.pt.xz": _compressed_state(save)}
     staging, old = to.with_name(to.name + ".tmp"), to.with_name(to.name + ".old")
     shutil.rmtree(staging, ignore_errors=True)
     (staging / folder).mkdir(parents=True)
-    shutil.copy2(save / "model.zip", staging / folder / "model.zip")
-    (staging / folder / "replay_buffer.xz").write_bytes(data)
+    for name, data in copied.items():
+        (staging / folder / name).write_bytes(data)
     shutil.copy2(run / "curve.json", staging / "curve.json")
     # Renames only, so that a kill at any moment leaves a whole copy, old or new, under a name _runs reads.
     shutil.rmtree(old, ignore_errors=True)
@@ -187,16 +216,21 @@ def unpack_run(copy: Path, run: Path) -> bool:
     :param copy: A run's folder under ``benchmarks/sittings/``.
     :param run: The run's folder under ``--checkpoint-dir``.
     """
-    held = _held_steps(run, SAVE_FILES)
+    held = _held_steps(run, "save")
     if held is not None and held >= _steps(copy):
         return False
-    folder = _save(json.loads((copy / "curve.json").read_text()))
+    curve = json.loads((copy / "curve.json").read_text())
+    folder = _save(curve)
     save = run / folder
     save.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(copy / folder / "model.zip", save / "model.zip")
-    buffer = expand(pickle.loads(lzma.decompress((copy / folder / "replay_buffer.xz").read_bytes())))
-    save_to_pkl(save / "replay_buffer.pkl", buffer)
-    # curve.json last, as Checkpoint.save writes it: it names a whole save or none.
+    if curve.get("layout", "sb3") == "sb3":
+        shutil.copy2(copy / folder / "model.zip", save / "model.zip")
+        buffer = expand(pickle.loads(lzma.decompress((copy / folder / "replay_buffer.xz").read_bytes())))
+        save_to_pkl(save / "replay_buffer.pkl", buffer)
+    else:
+        state = lzma.decompress((copy / folder / "state.pt.xz").read_bytes())
+        replace_atomically(save / "state.pt", lambda tmp: tmp.write_bytes(state))
+    # curve.json last, as both Checkpoints write it: it names a whole save or none.
     replace_atomically(run / "curve.json", lambda tmp: shutil.copy2(copy / "curve.json", tmp))
     return True
 
@@ -207,18 +241,18 @@ def main(argv: list[str] | None = None) -> list[Path]:
     parser.add_argument("checkpoint_dir", type=Path, help="the runs' --checkpoint-dir")
     parser.add_argument("--sittings", type=Path, default=SITTINGS, help="where the copies are (default: %(default)s)")
     args = parser.parse_args(argv)
-    source, target, copy_run, files = {
-        "pack": (args.checkpoint_dir, args.sittings, pack_run, SAVE_FILES),
-        "unpack": (args.sittings, args.checkpoint_dir, unpack_run, COPY_FILES),
+    source, target, copy_run, side = {
+        "pack": (args.checkpoint_dir, args.sittings, pack_run, "save"),
+        "unpack": (args.sittings, args.checkpoint_dir, unpack_run, "copy"),
     }[args.action]
     runs = _runs(source)
     if not runs:
         parser.error(f"{source} holds no run (no curve.json under it): nothing to {args.action}")
-    lost = [run for run in runs if _held_steps(run, files) is None]
+    lost = {run: _files(json.loads((run / "curve.json").read_text()), side) for run in runs if _held_steps(run, side) is None}
     if lost:  # refused before anything is copied
         raise ValueError(
-            f"{', '.join(map(str, lost))}: curve.json names a save without {' or '.join(files)}, nothing was "
-            f"{args.action}ed. Move those runs' folders aside (their saves are lost) and {args.action} again."
+            "; ".join(f"{run}: curve.json names a save without {' or '.join(files)}" for run, files in lost.items())
+            + f". Nothing was {args.action}ed. Move those runs' folders aside (their saves are lost) and {args.action} again."
         )
     done = [target / run.relative_to(source) for run in runs if copy_run(run, target / run.relative_to(source))]
     for path in done:

@@ -59,7 +59,8 @@ each seed's run in ``DIR/<experiment>/mbpo-mbrl-lib_seed<seed>/`` where an MBPO 
 seed from there: a run longer than a sitting is stopped (or killed) and continued later,
 losing at most one checkpoint interval. Without ``--resume``, a seed whose folder holds a
 saved run is refused, before any run.
-``state.pt`` (one ``torch.save``, written atomically) holds everything the rest of the run
+``state.pt`` (one ``torch.save``, written atomically, then ``curve.json``, its steps and
+curve, which names it for :mod:`benchmarks.carry`) holds everything the rest of the run
 depends on: the SAC agent (actor, critics, target critics, alpha and their optimizers), the
 dynamics model (its normalizer and elites) and its trainer's optimizer, the replay buffer,
 the SAC buffer and the loop's numpy generator (pickled together, so that the replay buffer
@@ -247,11 +248,19 @@ class Checkpoint:
         for seed in seeds:
             refuse_fresh_start(Checkpoint.folder_for(checkpoint_dir, experiment, seed), ("state.pt", "run.json"))
 
-    def save(self, state: dict[str, Any]) -> None:
-        """Write ``state`` in one pickle, so that the objects that share one (the replay buffer's rng) still do."""
+    def save(self, steps: int, state: dict[str, Any]) -> None:
+        """
+        Write ``state`` in one pickle, so that the objects that share one (the replay buffer's
+        rng) still do; then ``curve.json``, which names it for :mod:`benchmarks.carry` (whose
+        venv cannot unpickle mbrl-lib's objects): its steps and its evaluation curve.
+
+        :param steps: The real env steps the run has taken.
+        :param state: Everything the rest of the run depends on, its curve under ``"curve"``.
+        """
         import torch
 
         replace_atomically(self.folder / "state.pt", lambda tmp: torch.save({"settings": self.settings, **state}, tmp))
+        write_json(self.folder / "curve.json", {"layout": "state.pt", "steps": steps, **state["curve"]})
 
     def load(self) -> dict[str, Any] | None:
         """The state that :meth:`save` wrote last, ``None`` if there is none."""
@@ -541,6 +550,7 @@ def train_mbpo(
         if checkpoint is not None and real_steps < steps and epoch % checkpoint.every == 0:
             saving = time.perf_counter()
             checkpoint.save(
+                real_steps,
                 {
                     "agent": agent,
                     "dynamics_model": dynamics_model,
@@ -552,7 +562,7 @@ def train_mbpo(
                     "counters": dict(zip(COUNTERS, (real_steps, env_steps, updates_made, epoch), strict=True)),
                     "curve": evaluator.curve_state(),
                     "cfg": cfg,
-                }
+                },
             )
             evaluator.exclude(time.perf_counter() - saving)  # saving is not training
     evaluator.finish(real_steps)

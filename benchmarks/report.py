@@ -481,7 +481,7 @@ time) wait in `benchmarks/experiments/planned/`, and move up beside the others w
 first runs land. Their checkpoints cross from one sitting's machine to the next in git:
 `python -m benchmarks.carry pack CKPT` copies each run's newest save into
 `benchmarks/sittings/` (compacted, checked to restore), `unpack CKPT` writes it back for
-`--resume`.
+`--resume`; `benchmarks.mbrl_mbpo`'s saves (`state.pt`) too, compressed whole.
 
 """
 
