@@ -137,9 +137,14 @@ def _save(curve: dict[str, Any]) -> str:
     return curve.get("folder", "")
 
 
+def _layout(curve: dict[str, Any]) -> str:
+    """The layout of the save ``curve`` names, a key of :data:`LAYOUTS` (sample_efficiency's runs name none)."""
+    return curve.get("layout", "sb3")
+
+
 def _files(curve: dict[str, Any], side: str) -> tuple[str, ...]:
     """The files of the save ``curve`` names: under ``--checkpoint-dir`` (``side="save"``) or as copied (``"copy"``)."""
-    return LAYOUTS[curve.get("layout", "sb3")][side]
+    return LAYOUTS[_layout(curve)][side]
 
 
 def _held_steps(run: Path, side: str) -> int | None:
@@ -189,7 +194,7 @@ def pack_run(run: Path, to: Path) -> bool:
         return False
     curve = json.loads((run / "curve.json").read_text())
     folder, save = _save(curve), run / _save(curve)
-    if curve.get("layout", "sb3") == "sb3":
+    if _layout(curve) == "sb3":
         copied = {"model.zip": (save / "model.zip").read_bytes(), "replay_buffer.xz": _compressed_buffer(save)}
     else:
         copied = {"state.pt.xz": _compressed_state(save)}
@@ -223,7 +228,7 @@ def unpack_run(copy: Path, run: Path) -> bool:
     folder = _save(curve)
     save = run / folder
     save.mkdir(parents=True, exist_ok=True)
-    if curve.get("layout", "sb3") == "sb3":
+    if _layout(curve) == "sb3":
         shutil.copy2(copy / folder / "model.zip", save / "model.zip")
         buffer = expand(pickle.loads(lzma.decompress((copy / folder / "replay_buffer.xz").read_bytes())))
         save_to_pkl(save / "replay_buffer.pkl", buffer)
