@@ -193,7 +193,8 @@ def pack_run(run: Path, to: Path) -> bool:
     if held is not None and held >= _steps(run):
         return False
     curve = json.loads((run / "curve.json").read_text())
-    folder, save = _save(curve), run / _save(curve)
+    folder = _save(curve)
+    save = run / folder
     if _layout(curve) == "sb3":
         copied = {"model.zip": (save / "model.zip").read_bytes(), "replay_buffer.xz": _compressed_buffer(save)}
     else:

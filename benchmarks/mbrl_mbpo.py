@@ -248,18 +248,19 @@ class Checkpoint:
         for seed in seeds:
             refuse_fresh_start(Checkpoint.folder_for(checkpoint_dir, experiment, seed), ("state.pt", "run.json"))
 
-    def save(self, steps: int, state: dict[str, Any]) -> None:
+    def save(self, state: dict[str, Any]) -> None:
         """
         Write ``state`` in one pickle, so that the objects that share one (the replay buffer's
         rng) still do; then ``curve.json``, which names it for :mod:`benchmarks.carry` (whose
         venv cannot unpickle mbrl-lib's objects): its steps and its evaluation curve.
 
-        :param steps: The real env steps the run has taken.
-        :param state: Everything the rest of the run depends on, its curve under ``"curve"``.
+        :param state: Everything the rest of the run depends on, its curve under ``"curve"`` and
+            its real env steps under ``"counters"``.
         """
         import torch
 
         replace_atomically(self.folder / "state.pt", lambda tmp: torch.save({"settings": self.settings, **state}, tmp))
+        steps = state["counters"]["real_steps"]
         write_json(self.folder / "curve.json", {"layout": "state.pt", "steps": steps, **state["curve"]})
 
     def load(self) -> dict[str, Any] | None:
@@ -550,7 +551,6 @@ def train_mbpo(
         if checkpoint is not None and real_steps < steps and epoch % checkpoint.every == 0:
             saving = time.perf_counter()
             checkpoint.save(
-                real_steps,
                 {
                     "agent": agent,
                     "dynamics_model": dynamics_model,
@@ -562,7 +562,7 @@ def train_mbpo(
                     "counters": dict(zip(COUNTERS, (real_steps, env_steps, updates_made, epoch), strict=True)),
                     "curve": evaluator.curve_state(),
                     "cfg": cfg,
-                },
+                }
             )
             evaluator.exclude(time.perf_counter() - saving)  # saving is not training
     evaluator.finish(real_steps)

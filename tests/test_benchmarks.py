@@ -1073,7 +1073,7 @@ def test_mbrl_mbpo_curve_continues_from_a_checkpoint(tmp_path: Path) -> None:
         first.step(steps)
     checkpoint = mbrl_mbpo.Checkpoint(tmp_path / "run", 1, {"eval_freq": 2})
     saved = first.curve_state()
-    checkpoint.save(4, {"curve": saved})
+    checkpoint.save({"curve": saved, "counters": {"real_steps": 4}})
     assert sorted(path.name for path in checkpoint.folder.iterdir()) == ["curve.json", "state.pt"]  # no temporary file left
     assert json.loads((checkpoint.folder / "curve.json").read_text()) == {"layout": "state.pt", "steps": 4, **saved}
     resumed = evaluator()
@@ -1094,7 +1094,7 @@ def test_an_mbrl_mbpo_run_is_carried_through_git_byte_for_byte(tmp_path: Path) -
     here = mbrl_mbpo.Checkpoint.for_seed(tmp_path / "here", "mbpo", 1, 1, settings)
     # A pickle that this venv could not unpickle if it held mbrl-lib's objects: carry never unpickles it.
     state = {"curve": {"points": [{"steps": 0, "return": -1.0}], "train_seconds": 2.0, "untimed_seconds": 0.0}}
-    here.save(6000, {**state, "buffer": torch.arange(1000.0)})
+    here.save({**state, "counters": {"real_steps": 6000}, "buffer": torch.arange(1000.0)})
     sittings = tmp_path / "sittings"
     (packed,) = carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)])
     assert sorted(p.name for p in packed.iterdir()) == ["curve.json", "state.pt.xz"]
@@ -1104,7 +1104,7 @@ def test_an_mbrl_mbpo_run_is_carried_through_git_byte_for_byte(tmp_path: Path) -
     there = mbrl_mbpo.Checkpoint.for_seed(tmp_path / "there", "mbpo", 1, 1, settings)
     assert torch.equal(there.load()["buffer"], torch.arange(1000.0))
     assert carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)]) == []  # as new: left alone
-    here.save(7000, state)
+    here.save({**state, "counters": {"real_steps": 7000}})
     assert carry.main(["pack", str(tmp_path / "here"), "--sittings", str(sittings)]) == [packed]
     (here.folder / "state.pt").unlink()  # a machine restored without its save
     with pytest.raises(ValueError, match=r"mbpo-mbrl-lib_seed1: curve.json names a save without state.pt"):
