@@ -23,6 +23,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_dcpu.dynamics.ensemble import MODEL_TYPES
+from sb3_dcpu.dynamics.trainer import FIT_PRECISIONS
 from sb3_dcpu.inner.bptt import BPTT_DEFAULTS
 from sb3_dcpu.inner.mpc import MPC_DEFAULTS
 from sb3_dcpu.inner.planning import SEARCH_SPACES
@@ -247,6 +248,7 @@ MODEL_DEFAULTS: dict[str, Any] = {
     "bootstrap": True,
     "calibrate": False,
     "background": "auto",
+    "fit_precision": "auto",
 }
 MODEL_RULES: dict[str, Rule] = {
     "ensemble_size": int_at_least(1),
@@ -263,6 +265,7 @@ MODEL_RULES: dict[str, Rule] = {
     "bootstrap": BOOL,
     "calibrate": BOOL,
     "background": either(BOOL, one_of("auto")),
+    "fit_precision": one_of(*FIT_PRECISIONS),
 }
 # Each back end's settings (inner_kwargs), with their defaults. SAC has none of its own: real_ratio
 # and the model buffer's size are DCPU's parameters (model_buffer_iterations, rollout_*).

@@ -37,7 +37,7 @@ from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.model_env import ModelEnv
 from sb3_dcpu.dynamics.reward import RewardFn
 from sb3_dcpu.dynamics.termination import TerminationFn
-from sb3_dcpu.dynamics.trainer import FitStats, ModelTrainer
+from sb3_dcpu.dynamics.trainer import FitStats, ModelTrainer, fit_dtype
 from sb3_dcpu.envs.finite import VecCheckFinite
 from sb3_dcpu.guards import Snapshot
 from sb3_dcpu.inner.base import InnerOptimizer, Procedure
@@ -208,6 +208,10 @@ class DCPU(OffPolicyAlgorithm):
           one refit behind) and starts the next. A seed still gives one run. ``"auto"``: when the
           process may run on two cores or more (decided where the model runs, so a run pinned to
           one core, or loaded on a one-core machine, fits synchronously); ``False``: never.
+        - ``fit_precision`` (``"auto"``): the dtype of the members' matrix products in the fit's
+          training steps, ``"float32"`` or ``"bfloat16"`` (autocast; weights, holdout and
+          predictions stay float32). ``"auto"``: bfloat16 where the device multiplies it natively
+          (a CPU with AVX512-BF16 or AMX, a GPU that supports it), decided where the model runs.
     :param model_train_freq: Real steps between two fits of the ensemble.
     :param rollout_batch_size: Model rollouts started per procedure and iteration.
     :param rollout_length: Model rollout length: an int, or MBPO's linear schedule
@@ -438,6 +442,7 @@ class DCPU(OffPolicyAlgorithm):
             holdout_ratio=model["holdout_ratio"],
             bootstrap=model["bootstrap"],
             calibrate=model["calibrate"],
+            dtype=fit_dtype(model["fit_precision"], self.device),
         )
         self._background_fit = BackgroundFit()
         # Decided once per process, on the machine that runs the model (a loaded zip too).

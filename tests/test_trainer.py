@@ -8,7 +8,9 @@ import torch as th
 
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.model_env import ModelEnv
-from sb3_dcpu.dynamics.trainer import ModelTrainer
+from sb3_dcpu.dynamics import trainer as trainer_module
+from sb3_dcpu.dynamics.trainer import ModelTrainer, fit_dtype, native_bfloat16
+from sb3_dcpu.ensemble_layers import EnsembleLinear
 
 
 def _ensemble(**kwargs) -> DynamicsEnsemble:
@@ -16,11 +18,12 @@ def _ensemble(**kwargs) -> DynamicsEnsemble:
     return DynamicsEnsemble(2, 1, **{"ensemble_size": 2, "hidden_sizes": (16,), **kwargs})
 
 
+@pytest.mark.parametrize("dtype", [th.float32, th.bfloat16])
 @pytest.mark.parametrize("model_type", ["deterministic", "probabilistic"])
 @pytest.mark.parametrize("bootstrap", [True, False])
-def test_a_fit_learns_a_known_smooth_function(transitions, model_type, bootstrap):
+def test_a_fit_learns_a_known_smooth_function(transitions, model_type, bootstrap, dtype):
     model = _ensemble(ensemble_size=3, hidden_sizes=(64, 64), model_type=model_type)
-    stats = ModelTrainer(model, max_epochs=60, patience=60, bootstrap=bootstrap).fit(*transitions(2000))
+    stats = ModelTrainer(model, max_epochs=60, patience=60, bootstrap=bootstrap, dtype=dtype).fit(*transitions(2000))
     assert bool(model.fitted)
     obs, actions, next_obs, rewards = transitions(500, seed=1)
     with th.no_grad():
@@ -165,3 +168,56 @@ def test_bad_settings_are_rejected(setting):
     (name, value), *_ = setting.items()
     with pytest.raises(ValueError, match=f"{name}={value}"):
         ModelTrainer(_ensemble(), **setting)
+
+
+def test_a_bfloat16_fit_multiplies_in_bfloat16_and_keeps_float32_weights_and_predictions(transitions):
+    model = _ensemble(hidden_sizes=(32, 32))
+    products: list[tuple[bool, th.dtype]] = []
+    for layer in model.modules():
+        if isinstance(layer, EnsembleLinear):
+            layer.register_forward_hook(lambda module, args, out: products.append((th.is_grad_enabled(), out.dtype)))
+    ModelTrainer(model, max_epochs=3, dtype=th.bfloat16).fit(*transitions(500))
+    assert {dtype for training, dtype in products if training} == {th.bfloat16}
+    assert {dtype for training, dtype in products if not training} == {th.float32}  # the holdout evaluations
+    assert {param.dtype for param in model.parameters()} == {th.float32}
+    obs, actions, _, _ = transitions(10, seed=1)
+    with th.no_grad():
+        step = ModelEnv(model).step(obs, actions)
+    assert step.next_obs.dtype == step.rewards.dtype == th.float32
+
+
+def test_a_bfloat16_fit_ends_as_close_to_the_data_as_a_float32_fit(transitions):
+    losses = {}
+    for dtype in (th.float32, th.bfloat16):
+        model = _ensemble(ensemble_size=3, hidden_sizes=(64, 64))
+        trainer = ModelTrainer(model, max_epochs=30, patience=30, dtype=dtype)
+        losses[dtype] = trainer.fit(*transitions(2000), generator=th.Generator().manual_seed(0)).holdout_loss
+    assert losses[th.bfloat16] == pytest.approx(losses[th.float32], rel=0.25)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_the_fit_precision_auto_is_bfloat16_where_the_device_multiplies_it_natively(monkeypatch, native):
+    monkeypatch.setattr(trainer_module, "native_bfloat16", lambda device: native)
+    assert fit_dtype("auto", th.device("cpu")) == (th.bfloat16 if native else th.float32)
+    assert fit_dtype("float32", th.device("cpu")) == th.float32
+    assert fit_dtype("bfloat16", th.device("cpu")) == th.bfloat16
+
+
+def test_native_bfloat16_is_what_torch_reports_of_the_cpu():
+    probes = [getattr(th.cpu, name, lambda: False)() for name in ("_is_avx512_bf16_supported", "_is_amx_tile_supported")]
+    assert native_bfloat16(th.device("cpu")) == (th.backends.mkldnn.is_available() and any(probes))
+    assert not native_bfloat16(th.device("meta"))
+
+
+def test_dcpu_resolves_the_fit_precision_where_the_model_runs(tiny_kwargs, tmp_path, monkeypatch):
+    from sb3_dcpu import DCPU
+
+    monkeypatch.setattr(trainer_module, "native_bfloat16", lambda device: True)
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, **tiny_kwargs)
+    assert model.model_trainer.dtype == th.bfloat16
+    model.save(tmp_path / "model")
+    monkeypatch.setattr(trainer_module, "native_bfloat16", lambda device: False)
+    loaded = DCPU.load(tmp_path / "model")
+    assert loaded.model_kwargs["fit_precision"] == "auto" and loaded.model_trainer.dtype == th.float32
+    tiny_kwargs["model_kwargs"].update(fit_precision="bfloat16")
+    assert DCPU("MlpPolicy", "Pendulum-v1", **tiny_kwargs).model_trainer.dtype == th.bfloat16

@@ -150,6 +150,8 @@ BAD_MODEL_ENTRIES = [
     ("calibrate", 0),
     ("background", "yes"),
     ("background", 1),
+    ("fit_precision", "float16"),
+    ("fit_precision", True),
 ]
 # (back end, entry, bad value) of inner_kwargs: at least one per entry of each back end.
 BAD_INNER_ENTRIES = [

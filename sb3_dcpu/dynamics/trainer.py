@@ -10,6 +10,32 @@ from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 
 # Relative holdout improvement that counts as progress for early stopping (as MBPO/mbrl-lib).
 _MIN_IMPROVEMENT = 0.01
+FIT_PRECISIONS = ("auto", "float32", "bfloat16")
+
+
+def fit_dtype(precision: str, device: th.device) -> th.dtype:
+    """
+    The dtype of the members' matrix products in the fit's training steps. ``"auto"`` is
+    resolved on the machine that runs the model, not stored resolved: bfloat16 where the device
+    multiplies it natively (:func:`native_bfloat16`), float32 elsewhere.
+
+    :param precision: One of :data:`FIT_PRECISIONS`.
+    :param device: Where the ensemble lives.
+    """
+    if precision == "auto":
+        return th.bfloat16 if native_bfloat16(device) else th.float32
+    return getattr(th, precision)
+
+
+def native_bfloat16(device: th.device) -> bool:
+    """Whether ``device`` multiplies bfloat16 matrices natively: a GPU that supports it, or a CPU with AVX512-BF16 or AMX."""
+    if device.type == "cuda":
+        return th.cuda.is_bf16_supported()
+    if device.type != "cpu" or not th.backends.mkldnn.is_available():
+        return False
+    # torch's own probes of the CPU's instruction sets (absent from some builds: then float32).
+    probes = [getattr(th.cpu, name, None) for name in ("_is_avx512_bf16_supported", "_is_amx_tile_supported")]
+    return any(probe is not None and probe() for probe in probes)
 
 
 @dataclass(frozen=True)
@@ -68,6 +94,9 @@ class ModelTrainer:
     :param bootstrap: Resample each member's data with replacement; else each member sees the
         whole training split in its own independent order.
     :param calibrate: Recalibrate the predictive std on the holdout split after each fit.
+    :param dtype: The dtype of the members' matrix products in training steps (:func:`fit_dtype`);
+        with bfloat16 they run under autocast, while the weights, the optimizer, the holdout
+        evaluation and every prediction stay float32.
     """
 
     def __init__(
@@ -83,6 +112,7 @@ class ModelTrainer:
         max_holdout: int = 5000,
         bootstrap: bool = True,
         calibrate: bool = False,
+        dtype: th.dtype = th.float32,
     ) -> None:
         for name, value in (("batch_size", batch_size), ("patience", patience), ("max_holdout", max_holdout)):
             if value < 1:
@@ -101,6 +131,7 @@ class ModelTrainer:
         self.max_holdout = max_holdout
         self.bootstrap = bootstrap
         self.calibrate = calibrate
+        self.dtype = dtype
         self.optimizer = th.optim.Adam(model.parameters(), lr=learning_rate, weight_decay=weight_decay, fused=True)
 
     def indexed_holdout(self, n: int, device: th.device | str = "cpu") -> th.Tensor:
@@ -180,7 +211,8 @@ class ModelTrainer:
             for lo in range(0, end, self.batch_size):
                 steps += 1
                 idx = order[:, lo : lo + self.batch_size]
-                loss = model.loss(inputs[idx], targets[idx])
+                with th.autocast(obs.device.type, dtype=self.dtype, enabled=self.dtype != th.float32):
+                    loss = model.loss(inputs[idx], targets[idx])
                 if not bool(th.isfinite(loss).all()):
                     diverged = True  # the best weights are restored below
                     break
@@ -241,4 +273,4 @@ class ModelTrainer:
         return th.nonzero(~held).reshape(-1), th.nonzero(held).reshape(-1)
 
 
-__all__ = ["FitStats", "ModelTrainer"]
+__all__ = ["FIT_PRECISIONS", "FitStats", "ModelTrainer", "fit_dtype", "native_bfloat16"]
