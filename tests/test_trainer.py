@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch as th
 
+from sb3_dcpu.dynamics import trainer as trainer_module
 from sb3_dcpu.dynamics.ensemble import DynamicsEnsemble
 from sb3_dcpu.dynamics.model_env import ModelEnv
-from sb3_dcpu.dynamics import trainer as trainer_module
 from sb3_dcpu.dynamics.trainer import ModelTrainer, fit_dtype, native_bfloat16
 from sb3_dcpu.ensemble_layers import EnsembleLinear
 
