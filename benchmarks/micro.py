@@ -4,7 +4,8 @@
 is what to compare across machines and commits: a regression shows as a ratio that grows.
 
 - the dynamics-model training step (forward, loss, backward, Adam) against the bare batched
-  matmuls of the same shapes (forward, and the input and weight gradients of backward);
+  matmuls of the same shapes (forward, and the input and weight gradients of backward), and
+  the same step with its matrix products in bfloat16 (``fit_precision``) against float32;
 - one model prediction for a batch of rollout states against the bare forward matmuls;
 - one constrained SAC update (both critics, the KL and the dual) against one update of
   SB3's own SAC with the same network sizes and batch;
@@ -76,8 +77,9 @@ def model_cases(env_id: str, number: int, repeats: int, batch: int, rollout_batc
     inputs = th.randn(E, batch, obs_dim + action_dim)
     targets = th.randn(E, batch, model.out_dim)
 
-    def train_step() -> None:
-        loss = model.loss(inputs, targets)
+    def train_step(dtype: th.dtype = th.float32) -> None:
+        with th.autocast("cpu", dtype=dtype, enabled=dtype != th.float32):  # as ModelTrainer.fit's steps
+            loss = model.loss(inputs, targets)
         optimizer.zero_grad(set_to_none=True)
         loss.sum().backward()
         optimizer.step()
@@ -92,6 +94,7 @@ def model_cases(env_id: str, number: int, repeats: int, batch: int, rollout_batc
 
     shapes = layer_shapes(model)
     train_ms = milliseconds(train_step, number, repeats)
+    bfloat16_ms = milliseconds(lambda: train_step(th.bfloat16), number, repeats)
     bound_ms = milliseconds(bare_matmuls(E, batch, shapes, backward=True), number, repeats)
     predict_ms = milliseconds(predict, number, repeats)
     forward_ms = milliseconds(bare_matmuls(E, rollout_batch, shapes, backward=False), number, repeats)
@@ -102,6 +105,12 @@ def model_cases(env_id: str, number: int, repeats: int, batch: int, rollout_batc
             "ms": train_ms,
             "baseline": "bare bmm forward + backward, same shapes",
             "baseline_ms": bound_ms,
+        },
+        {
+            "name": f"model training step in bfloat16 ({arch}, batch {batch} per member, fit_precision='bfloat16')",
+            "ms": bfloat16_ms,
+            "baseline": "the same step in float32",
+            "baseline_ms": train_ms,
         },
         {
             "name": f"model prediction ({arch}, {rollout_batch} states, ensemble mode)",
