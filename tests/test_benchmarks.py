@@ -470,7 +470,7 @@ def test_micro_and_profile_results_and_readme_block(tmp_path: Path) -> None:
         + ["--rollout-batch", "32", "--out", str(tmp_path / "micro.json")]
     )
     cases = json.loads((tmp_path / "micro.json").read_text())["cases"]
-    assert len(cases) == 4 and all(case["ms"] > 0 and case["ratio"] > 0 for case in cases)
+    assert len(cases) == 5 and all(case["ms"] > 0 and case["ratio"] > 0 for case in cases)
     iteration_profile.main(
         ["--env", "Pendulum-v1", "--algo", f"dcpu:{TINY_DCPU}", "--steps", "100"] + ["--out", str(tmp_path / "profile.json")]
     )
