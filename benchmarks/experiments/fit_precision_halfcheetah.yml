@@ -8,7 +8,7 @@ algos:
   - "dcpu:model_kwargs={'fit_precision':'float32'}"
   - "dcpu:model_kwargs={'fit_precision':'bfloat16'}"
 steps: 10000
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 eval_freq: 5000
 eval_episodes: 10
 threads: 1
