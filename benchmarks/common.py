@@ -139,11 +139,25 @@ def run_info(module: str, argv: list[str] | None = None, packages: tuple[str, ..
             "logical_cpus": os.cpu_count(),
             "torch_threads": th.get_num_threads(),
             "python": platform.python_version(),
+            **_bfloat16_support(packages),
         },
         "versions": versions(packages),
         "commit": git_commit(),
         "code_version": code_version(),
     }
+
+
+def _bfloat16_support(packages: tuple[str, ...]) -> dict[str, bool]:
+    """
+    Whether this CPU multiplies bfloat16 natively, for runs of sb3_dcpu: its model fits'
+    ``fit_precision="auto"`` turns on it, so two machines' figures differ by it. mbrl-lib's venv
+    has no sb3_dcpu to ask.
+    """
+    if "sb3-dcpu" not in packages:
+        return {}
+    from sb3_dcpu.dynamics.trainer import native_bfloat16
+
+    return {"native_bfloat16": native_bfloat16(th.device("cpu"))}
 
 
 def git_commit() -> str | None:

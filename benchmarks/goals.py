@@ -91,6 +91,14 @@ def _return_at(result: dict[str, Any], label: str, steps: int) -> float:
     return float(np.median(returns))
 
 
+def _fit_precision(machine: dict[str, Any]) -> str:
+    """What the entry's ``fit_precision="auto"`` turned into on the step costs' CPU, where it was recorded."""
+    native = machine.get("native_bfloat16")
+    if native is None:
+        return ""
+    return " (bfloat16 model fits: a CPU with native bfloat16)" if native else " (float32 model fits: no native bfloat16)"
+
+
 def speed_goals_table(results_dir: Path) -> str:
     """The table, one row per goal (measured, goal, met), and its footer naming the result files."""
     r = _load(results_dir)
@@ -155,7 +163,7 @@ def speed_goals_table(results_dir: Path) -> str:
     files = ", ".join(f"`{stem}`" for stem in SOURCES.values())
     lines += [
         "",
-        f"<sub>Step costs of seed {cost['seed']}, the rest medians over seeds, from {files} "
-        "([benchmarks](benchmarks/README.md): commands, commits).</sub>",
+        f"<sub>Step costs of seed {cost['seed']}{_fit_precision(cost['machine'])}, the rest medians over seeds, "
+        f"from {files} ([benchmarks](benchmarks/README.md): commands, commits).</sub>",
     ]
     return "\n".join(lines)

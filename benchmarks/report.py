@@ -414,8 +414,13 @@ def _provenance(result: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
 
 
 def machine_name(machine: dict[str, Any]) -> str:
-    """A result's machine as the pages name it: its CPU, the generation where it was recorded, and its logical CPUs."""
-    generation = f"{machine['cpu_generation']}; " if machine.get("cpu_generation") else ""
+    """
+    A result's machine as the pages name it: its CPU, the generation and whether it multiplies
+    bfloat16 natively where they were recorded, and its logical CPUs.
+    """
+    bfloat16 = {True: "native bfloat16", False: "no native bfloat16"}.get(machine.get("native_bfloat16"))
+    details = [detail for detail in (machine.get("cpu_generation"), bfloat16) if detail]
+    generation = "".join(f"{detail}; " for detail in details)
     return f"{machine['cpu']} ({generation}{machine['logical_cpus']} CPUs)"
 
 

@@ -52,6 +52,7 @@ from benchmarks.common import EXPERIMENTS, RESULTS, ROOT, counted
 from benchmarks.headline import headline_plot, headline_table
 from sb3_dcpu import DCPU
 from sb3_dcpu.__main__ import hyperparameters as job_hyperparameters
+from sb3_dcpu.dynamics import trainer
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 TINY_DCPU = (
@@ -583,6 +584,16 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
     (tmp_path / "main_job_Pendulum-v1.json").write_text(json.dumps(job))
     row = next(line for line in goals.speed_goals_table(tmp_path).splitlines() if line.startswith("| main job"))
     assert row.endswith(f"| 59 [59–61]; {seeds} of {seeds} | < 60; every seed | **no** |")
+
+    # The step costs say what the entry's fit_precision="auto" fitted in on their CPU, where it was recorded.
+    cost = json.loads((tmp_path / "step_cost_HalfCheetah-v5.json").read_text())
+    for native, says in ((True, "(bfloat16 model fits: a CPU with native bfloat16)"), (False, "(float32 model fits")):
+        cost["machine"]["native_bfloat16"] = native
+        (tmp_path / "step_cost_HalfCheetah-v5.json").write_text(json.dumps(cost))
+        assert f"Step costs of seed {cost['seed']} {says}" in goals.speed_goals_table(tmp_path)
+    del cost["machine"]["native_bfloat16"]
+    (tmp_path / "step_cost_HalfCheetah-v5.json").write_text(json.dumps(cost))
+    assert f"Step costs of seed {cost['seed']}, the rest" in goals.speed_goals_table(tmp_path)
 
     # The wall-clock goal is met only where the entry beat SAC in every side-by-side result.
     def wallclock_row(seconds: dict[str, float]) -> str:
@@ -1301,6 +1312,22 @@ def test_two_generations_under_one_cpu_name_are_told_apart(tmp_path: Path) -> No
     assert "on AMD EPYC (family 23 model 49, AVX2; 2 CPUs) and AMD EPYC (family 26 model 2, AVX512; 2 CPUs)." in page
     recorded = common.run_info("benchmarks.main_job", [])["machine"]["cpu_generation"]
     assert recorded.endswith(torch.backends.cpu.get_cpu_capability())
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_the_machine_records_and_names_whether_it_multiplies_bfloat16_natively(
+    monkeypatch: pytest.MonkeyPatch, native: bool
+) -> None:
+    # fit_precision="auto" follows this probe: two machines' figures of one command differ by it.
+    monkeypatch.setattr(trainer, "native_bfloat16", lambda device: native and device.type == "cpu")
+    machine = common.run_info("benchmarks.step_cost", [])["machine"]
+    assert machine["native_bfloat16"] is native
+    named = report.machine_name(dict(machine, cpu="AMD EPYC", cpu_generation="family 26 model 2, AVX512", logical_cpus=2))
+    support = "native bfloat16" if native else "no native bfloat16"
+    assert named == f"AMD EPYC (family 26 model 2, AVX512; {support}; 2 CPUs)"
+    # mbrl-lib's venv has no sb3_dcpu to ask, and results recorded before the probe have no field.
+    assert "native_bfloat16" not in common.run_info("benchmarks.mbrl_mbpo", [], mbrl_mbpo.PACKAGES)["machine"]
+    assert report.machine_name({"cpu": "cpu", "logical_cpus": 2}) == "cpu (2 CPUs)"
 
 
 def test_a_result_grown_on_two_machines_names_both(tmp_path: Path) -> None:
