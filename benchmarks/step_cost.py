@@ -7,10 +7,12 @@ that many steps of uniformly random actions (``learning_starts``), the first ite
 (DCPU's first model fit, from scratch, is not a cost that recurs), then ``--steps`` learning steps
 are timed as ``learn`` runs them (model refits, policy updates, acting). The cost is milliseconds
 per env step and its ratio to the first spec's at the same data, measured minutes apart on the
-same machine. The data are random-action transitions, so this measures cost, not learning.
+same machine, with the 1-minute load average at the end of each (about 1 with the other cores
+idle). The data are random-action transitions, so this measures cost, not learning.
 """
 
 import argparse
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -31,6 +33,8 @@ def measure(spec: str, env_id: str, transitions: int, steps: int, seed: int) -> 
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     seconds = time.perf_counter() - start
+    # A busy second core slows the step (shared caches and clocks): the JSON says whether one was.
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     parts = {part: 1e3 * value / steps for part, value in timings.items()}
     if isinstance(model, DCPU):
         parts["acting and SB3 bookkeeping"] = 1e3 * seconds / steps - sum(parts.values())
@@ -42,6 +46,7 @@ def measure(spec: str, env_id: str, transitions: int, steps: int, seed: int) -> 
         "steps": steps,
         "ms_per_step": 1e3 * seconds / steps,
         "parts_ms_per_step": parts,
+        "load_average": load,
     }
 
 

@@ -417,8 +417,9 @@ def test_the_code_version_follows_the_code_only(
     assert common.code_version(tmp_path_factory.mktemp("not_a_checkout")) is None
 
 
-def test_step_cost_times_each_spec_at_each_amount_of_data(tmp_path: Path) -> None:
+def test_step_cost_times_each_spec_at_each_amount_of_data(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "step_cost_Pendulum-v1.json"
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.25, 0.5, 0.25))  # recorded as it is, the 1-minute one
     step_cost.main(
         ["--env", "Pendulum-v1", "--algos", "sac:batch_size=16", f"dcpu:{TINY_DCPU},model_train_freq=25"]
         + ["--transitions", "60", "120", "--steps", "50", "--threads", "1", "--out", str(out)]
@@ -432,6 +433,7 @@ def test_step_cost_times_each_spec_at_each_amount_of_data(tmp_path: Path) -> Non
     # Two refits fall in DCPU's 50 timed steps: the model fit is part of its cost.
     assert dcpu["parts_ms_per_step"]["model_fit"] > 0 and sac["parts_ms_per_step"] == {}
     assert sum(dcpu["parts_ms_per_step"].values()) == pytest.approx(dcpu["ms_per_step"])
+    assert [case["load_average"] for case in result["cases"]] == [1.25] * 4
     table = report.report(tmp_path)
     assert "**What a real env step costs** (Pendulum-v1" in table and "| `sac:batch_size=16` | 120 | 50 |" in table
     with pytest.raises(SystemExit):
