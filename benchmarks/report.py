@@ -339,7 +339,7 @@ CONFIGURED = {"sample_efficiency": "benchmarks.sample_efficiency", "trust_region
 # Configurations compared at equal training seconds (benchmarks/per_second.py): the result
 # files of one task and machine type, and the budgets in training seconds.
 PER_SECOND = (
-    (("dcpu_halfcheetah", "lean_halfcheetah", "fit_cost_halfcheetah"), (1_000, 2_000, 3_500)),
+    (("dcpu_halfcheetah", "lean_halfcheetah", "lean_halfcheetah_bfloat16", "fit_cost_halfcheetah"), (1_000, 2_000, 3_500)),
     (("updates_hopper",), (500, 1_000, 2_000)),
 )
 # The plot beside a result file, by kind: its alt text.

@@ -1,4 +1,4 @@
-# benchmarks/results/lean_halfcheetah_bfloat16.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/planned/lean_halfcheetah_bfloat16.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings)
+# benchmarks/results/lean_halfcheetah_bfloat16.json: python -m benchmarks.sample_efficiency --config benchmarks/experiments/lean_halfcheetah_bfloat16.yml --checkpoint-dir CKPT --checkpoint-freq 5000 (then --resume in later sittings, --append for later seeds)
 # lean_halfcheetah's runs again (the HalfCheetah-v5 zoo entry, its seeds and protocol) with the
 # model fits' matrix products in bfloat16 (model_kwargs["fit_precision"], named, not "auto", so
 # the runs are the same on every machine): the rate and the return per env step over a whole
