@@ -420,8 +420,8 @@ def machine_name(machine: dict[str, Any]) -> str:
     """
     bfloat16 = {True: "native bfloat16", False: "no native bfloat16"}.get(machine.get("native_bfloat16"))
     details = [detail for detail in (machine.get("cpu_generation"), bfloat16) if detail]
-    generation = "".join(f"{detail}; " for detail in details)
-    return f"{machine['cpu']} ({generation}{machine['logical_cpus']} CPUs)"
+    details.append(f"{machine['logical_cpus']} CPUs")
+    return f"{machine['cpu']} ({'; '.join(details)})"
 
 
 def _at_commit(invocation: dict[str, Any]) -> str:
