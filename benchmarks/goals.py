@@ -99,6 +99,11 @@ def _fit_precision(machine: dict[str, Any]) -> str:
     return " (bfloat16 model fits: a CPU with native bfloat16)" if native else " (float32 model fits: no native bfloat16)"
 
 
+def _repeats(cost: dict[str, Any]) -> str:
+    repeats = cost.get("repeats", 1)
+    return f", medians of {repeats} measurements" if repeats > 1 else ""
+
+
 def speed_goals_table(results_dir: Path) -> str:
     """The table, one row per goal (measured, goal, met), and its footer naming the result files."""
     r = _load(results_dir)
@@ -163,7 +168,8 @@ def speed_goals_table(results_dir: Path) -> str:
     files = ", ".join(f"`{stem}`" for stem in SOURCES.values())
     lines += [
         "",
-        f"<sub>Step costs of seed {cost['seed']}{_fit_precision(cost['machine'])}, the rest medians over seeds, "
+        f"<sub>Step costs of seed {cost['seed']}{_repeats(cost)}{_fit_precision(cost['machine'])}, the rest medians "
+        "over seeds, "
         f"from {files} ([benchmarks](benchmarks/README.md): commands, commits).</sub>",
     ]
     return "\n".join(lines)

@@ -247,17 +247,24 @@ def memory_table(result: dict[str, Any]) -> str:
 
 def step_cost_table(result: dict[str, Any]) -> str:
     threads = result["machine"]["torch_threads"]
+    repeats = result.get("repeats", 1)
+    each = f"the median [range] of {repeats} measurements" if repeats > 1 else "one measurement"
     lines = [
         f"**What a real env step costs** ({result['env']}, seed {result['seed']}, {threads} torch thread(s); after a "
-        "replay buffer of random-action transitions; ratio to the first row at the same data, measured in the same run):",
+        f"replay buffer of random-action transitions; {each} a case; ratio to the first row at the same data, "
+        "measured in the same run):",
         "",
         "| algorithm | transitions | timed steps | ms per env step | ratio | model fit on the critical path (ms/step) |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for case in result["cases"]:
         fit = case["parts_ms_per_step"].get("model_fit")
+        cost = f"{case['ms_per_step']:.1f}"
+        if repeats > 1:
+            costs = [r["ms_per_step"] for r in case["repeats"]]
+            cost += f" [{min(costs):.1f}–{max(costs):.1f}]"
         lines.append(
-            f"| `{case['label']}` | {case['transitions']} | {case['steps']} | {case['ms_per_step']:.1f} | "
+            f"| `{case['label']}` | {case['transitions']} | {case['steps']} | {cost} | "
             f"{case['ratio']:.2f} | {'–' if fit is None else f'{fit:.1f}'} |"
         )
     return "\n".join(lines)

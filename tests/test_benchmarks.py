@@ -417,6 +417,37 @@ def test_the_code_version_follows_the_code_only(
     assert common.code_version(tmp_path_factory.mktemp("not_a_checkout")) is None
 
 
+def test_step_cost_repeats_each_case_with_the_specs_in_turn_and_reports_the_medians(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls = []
+    costs = iter([10.0, 30.0, 14.0, 20.0, 12.0, 25.0])  # SAC, DCPU, SAC, DCPU, ...
+
+    def measured(spec: str, env_id: str, transitions: int, steps: int, seed: int) -> dict:
+        calls.append(spec)
+        ms = next(costs)
+        parts = {"model_fit": ms / 2, "acting and SB3 bookkeeping": ms / 2} if spec == "dcpu" else {}
+        return {"label": spec, "algo": spec.upper(), "hyperparameter_source": "test", "transitions": transitions,
+                "steps": steps, "ms_per_step": ms, "parts_ms_per_step": parts, "load_average": ms / 10}  # fmt: skip
+
+    monkeypatch.setattr(step_cost, "measure", measured)
+    out = tmp_path / "step_cost_Pendulum-v1.json"
+    result = step_cost.main(["--algos", "sac", "dcpu", "--transitions", "100", "--repeats", "3", "--out", str(out)])
+    assert calls == ["sac", "dcpu"] * 3  # in turn, so that a slow spell falls on both
+    sac, dcpu = result["cases"]
+    assert (sac["ms_per_step"], dcpu["ms_per_step"]) == (12.0, 25.0) and dcpu["ratio"] == pytest.approx(25.0 / 12.0)
+    # The median fit (of 15, 10, 12.5) and the rest of the median step.
+    assert dcpu["parts_ms_per_step"] == {"model_fit": 12.5, "acting and SB3 bookkeeping": 12.5}
+    assert [r["ms_per_step"] for r in dcpu["repeats"]] == [30.0, 20.0, 25.0] and dcpu["load_average"] == 3.0
+    assert result["repeats"] == 3 and json.loads(out.read_text())["cases"] == result["cases"]
+    table = report.step_cost_table(result)
+    assert (
+        "the median [range] of 3 measurements a case" in table and "| `dcpu` | 100 | 1000 | 25.0 [20.0–30.0] | 2.08 |" in table
+    )
+    with pytest.raises(SystemExit):
+        step_cost.main(["--repeats", "0", "--out", str(out)])
+
+
 def test_step_cost_times_each_spec_at_each_amount_of_data(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "step_cost_Pendulum-v1.json"
     monkeypatch.setattr(os, "getloadavg", lambda: (1.25, 0.5, 0.25))  # recorded as it is, the 1-minute one
@@ -596,6 +627,9 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
     del cost["machine"]["native_bfloat16"]
     (tmp_path / "step_cost_HalfCheetah-v5.json").write_text(json.dumps(cost))
     assert f"Step costs of seed {cost['seed']}, the rest" in goals.speed_goals_table(tmp_path)
+    cost["repeats"] = 3
+    (tmp_path / "step_cost_HalfCheetah-v5.json").write_text(json.dumps(cost))
+    assert f"Step costs of seed {cost['seed']}, medians of 3 measurements, the rest" in goals.speed_goals_table(tmp_path)
 
     # The wall-clock goal is met only where the entry beat SAC in every side-by-side result.
     def wallclock_row(seconds: dict[str, float]) -> str:
