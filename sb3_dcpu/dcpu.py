@@ -197,8 +197,9 @@ class DCPU(OffPolicyAlgorithm):
           the same at 100,000 transitions as at 10,000; early stopping still ends it sooner.
         - ``patience`` (5): epochs without a 1% holdout improvement before early stopping.
         - ``holdout_ratio`` (0.1): fraction of the real data held out for early stopping and elite
-          selection, fixed per transition by its place in the replay buffer, so that warm-started
-          members are never evaluated on data they trained on.
+          selection, at most 5,000 transitions and none below 10 transitions, fixed per
+          transition by its place in the replay buffer, so that warm-started members are never
+          evaluated on data they trained on.
         - ``bootstrap`` (``True``): bootstrap each member's data (else each member sees all data in its own order).
         - ``calibrate`` (``False``): recalibrate the predictive std on the holdout after each fit
           (Kuleshov et al. 2018, a per-output temperature that scales each member's deviation from
@@ -239,7 +240,8 @@ class DCPU(OffPolicyAlgorithm):
         - ``elites`` (10): sequences CEM refits its Gaussian to.
         - ``iterations`` (3): CEM rounds per plan.
         - ``init_std`` (``None``: 0.5 for actions, 3.0 for parameters, as a trained actor's saturated
-          tanh hardly moves under smaller perturbations; README "The back ends"): initial std of
+          tanh hardly moves under smaller perturbations; benchmarks page, "POPLIN-P's perturbations
+          against a saturating actor"): initial std of
           CEM's Gaussian around the policy's actions (action scale [-1, 1]), or with
           ``search_space="parameters"`` of the perturbation of the actor's head bias in pre-tanh
           units (its weights get ``init_std / sqrt(latent_dim)``).

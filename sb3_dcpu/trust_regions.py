@@ -224,7 +224,7 @@ def make_trust_region(spec: TrustRegionSpec, parameter: str, alpha: float = 1.0)
     """
     Build a trust region from a hyperparameter value.
 
-    :param spec: a number (fixed threshold), ``"adaptive"`` (``alpha * omega``),
+    :param spec: a number (fixed threshold), ``"adaptive"`` (``2 * (alpha * omega) ** 2``),
         ``"lin_<start>_<end>"`` (linear decay), a callable of the progress remaining,
         ``None`` (no constraint), or a :class:`TrustRegion` instance.
     :param parameter: The hyperparameter's name, for error messages.
