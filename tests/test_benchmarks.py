@@ -620,6 +620,7 @@ def test_the_committed_speed_block_is_the_goals_table_of_the_results(tmp_path: P
 
     # The step costs say what the entry's fit_precision="auto" fitted in on their CPU, where it was recorded.
     cost = json.loads((tmp_path / "step_cost_HalfCheetah-v5.json").read_text())
+    cost["repeats"] = 1
     for native, says in ((True, "(bfloat16 model fits: a CPU with native bfloat16)"), (False, "(float32 model fits")):
         cost["machine"]["native_bfloat16"] = native
         (tmp_path / "step_cost_HalfCheetah-v5.json").write_text(json.dumps(cost))
