@@ -25,6 +25,9 @@ from benchmarks.algos import AlgoSpec, hyperparameters
 from benchmarks.common import RESULTS, add_threads_argument, run_info, set_threads, write_json
 from sb3_dcpu import DCPU
 
+# The part of a DCPU step its timings leave: acting in the env and SB3's own work.
+REST = "acting and SB3 bookkeeping"
+
 
 def measure(spec: str, env_id: str, transitions: int, steps: int, seed: int) -> dict[str, Any]:
     """Milliseconds per env step of ``steps`` learning steps after ``transitions`` random ones."""
@@ -41,7 +44,7 @@ def measure(spec: str, env_id: str, transitions: int, steps: int, seed: int) -> 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     parts = {part: 1e3 * value / steps for part, value in timings.items()}
     if isinstance(model, DCPU):
-        parts["acting and SB3 bookkeeping"] = 1e3 * seconds / steps - sum(parts.values())
+        parts[REST] = 1e3 * seconds / steps - sum(parts.values())
     return {
         "label": spec,
         "algo": algo_class.__name__,
@@ -62,10 +65,10 @@ def median_case(repeats: list[dict[str, Any]]) -> dict[str, Any]:
     """
     first = repeats[0]
     total = float(np.median([r["ms_per_step"] for r in repeats]))
-    timed = [part for part in first["parts_ms_per_step"] if part != "acting and SB3 bookkeeping"]
+    timed = [part for part in first["parts_ms_per_step"] if part != REST]
     parts = {part: float(np.median([r["parts_ms_per_step"][part] for r in repeats])) for part in timed}
-    if "acting and SB3 bookkeeping" in first["parts_ms_per_step"]:
-        parts["acting and SB3 bookkeeping"] = total - sum(parts.values())
+    if REST in first["parts_ms_per_step"]:
+        parts[REST] = total - sum(parts.values())
     loads = [r["load_average"] for r in repeats if r["load_average"] is not None]
     return {
         **first,
