@@ -38,6 +38,17 @@ def squashed_log_prob(mean: th.Tensor, log_std: th.Tensor, gaussian_actions: th.
 
 
 def sample_squashed(mean: th.Tensor, log_std: th.Tensor, dims: int | None = None) -> tuple[th.Tensor, th.Tensor]:
-    """A reparameterized squashed sample and its :func:`squashed_log_prob` over the first ``dims`` dimensions."""
-    gaussian = mean + log_std.exp() * th.randn_like(mean)
-    return th.tanh(gaussian), squashed_log_prob(mean, log_std, gaussian, dims)
+    """
+    A reparameterized squashed sample and its :func:`squashed_log_prob` over the first ``dims``
+    dimensions. The standardized pre-tanh action ``(gaussian - mean) / std`` is the noise drawn,
+    so the Gaussian term takes the noise as it is: the same value and, as the noise does not
+    depend on ``mean`` and ``log_std``, the same gradients, with fewer operations.
+    """
+    noise = th.randn_like(mean)
+    actions = th.tanh(mean + log_std.exp() * noise)
+    if dims is not None:
+        noise, log_std, squashed = noise[..., :dims], log_std[..., :dims], actions[..., :dims]
+    else:
+        squashed = actions
+    gaussian = (-0.5 * noise**2 - log_std).sum(dim=-1) - 0.5 * math.log(2 * math.pi) * noise.shape[-1]
+    return actions, gaussian - th.log(1 - squashed**2 + 1e-6).sum(dim=-1)

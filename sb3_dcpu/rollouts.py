@@ -83,9 +83,9 @@ class ModelBuffer:
         )
 
 
-def concat_samples(real: ReplayBufferSamples, model: ReplayBufferSamples) -> ReplayBufferSamples:
-    """One training batch from a real and a model part."""
-    return ReplayBufferSamples(*(th.cat([r, m]) for r, m in zip(real[:5], model[:5], strict=True)))
+def stacked(samples: ReplayBufferSamples, k: int) -> ReplayBufferSamples:
+    """``samples`` of ``k * n`` transitions as ``k`` batches of ``n``: each field ``[k, n, ...]``."""
+    return ReplayBufferSamples(*(x.unflatten(0, (k, -1)) for x in samples[:5]))
 
 
 def rollout_length_at(schedule: RolloutLength, num_timesteps: int) -> int:

@@ -48,7 +48,8 @@ class TrustRegion(BaseCallback):
         self.name = name
         if self.constrained:
             self.log_lambda = th.log(th.full((1,), float(self.init_lambda), device=device)).requires_grad_(True)
-            self.dual_optimizer = th.optim.Adam([self.log_lambda], lr=dual_learning_rate)
+            # One tensor: the plain loop steps it in half the time of the foreach kernels.
+            self.dual_optimizer = th.optim.Adam([self.log_lambda], lr=dual_learning_rate, foreach=False)
 
     @property
     def constrained(self) -> bool:

@@ -156,11 +156,11 @@ def test_a_transient_divergence_restores_the_last_good_weights(tiny_kwargs):
             return sample
         poisoned.append(1)
 
-        def poisoned_sample():  # one batch with a NaN reward
-            batch = sample()
-            rewards = batch.rewards.clone()
-            rewards[0] = float("nan")
-            return batch._replace(rewards=rewards)
+        def poisoned_sample(n):  # one batch with a NaN reward
+            stacks = list(sample(n))
+            rewards = stacks[0].rewards.clone()
+            rewards[0, 0] = float("nan")
+            return [stacks[0]._replace(rewards=rewards), *stacks[1:]]
 
         return poisoned_sample
 
@@ -309,9 +309,8 @@ def test_a_policy_that_never_updates_is_caught_whatever_the_model_fit_does(tiny_
         def poisoned_sampler(sample_real, batch_size, original=learner.batch_sampler):
             sample = original(sample_real, batch_size)
 
-            def poisoned():
-                batch = sample()
-                return batch._replace(rewards=batch.rewards * np.nan)
+            def poisoned(n):
+                return [stack._replace(rewards=stack.rewards * np.nan) for stack in sample(n)]
 
             return poisoned
 

@@ -323,7 +323,8 @@ class EntropyRegularized(InnerOptimizer):
         if isinstance(ent_coef, str) and ent_coef.startswith("auto"):
             init_value = float(ent_coef.split("_")[1]) if "_" in ent_coef else 1.0
             self.log_ent_coef = th.log(th.full((1,), init_value, device=device)).requires_grad_(True)
-            self.ent_coef_optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate)
+            # One tensor: the plain loop steps it in half the time of the foreach kernels.
+            self.ent_coef_optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate, foreach=False)
             self.ent_coef_tensor = None
         else:
             self.ent_coef_tensor = th.tensor(float(ent_coef), device=device)
