@@ -139,7 +139,7 @@ def policy_cases(env_id: str, number: int, repeats: int, batch: int) -> list[dic
     # Ten updates per call, as both run several per call in training (DCPU snapshots its state once per call).
     sac_ms = milliseconds(lambda: sac.train(gradient_steps=10, batch_size=batch), number, repeats) / 10
     dcpu_ms = milliseconds(lambda: learner.update(sampler, 10, logger), number, repeats) / 10
-    observations = sampler().observations
+    observations = next(sampler(1)).observations[0]
     actions = th.rand(batch, dcpu.action_space.shape[0]) * 2 - 1  # type: ignore[index]
 
     @th.no_grad()
