@@ -1,6 +1,7 @@
 """The README's main job, ``python -m sb3_dcpu``, over several seeds: its training time and final return.
 
-``python -m benchmarks.main_job --seeds 0 1 2 3 4`` (``--env``, ``--timesteps``, ``--stop-at``: as the job's)
+``python -m benchmarks.main_job --seeds 0 1 2 3 4`` (``--env``, ``--timesteps``, ``--stop-at``,
+``--check-episodes``: as the job's)
 runs the job once per seed in this process, exactly as a user's command does (its zoo entry,
 its one torch thread, its evaluation), and writes ``benchmarks/results/main_job_<env>.json``
 with the hyperparameters the job ran with and each seed's training seconds, evaluation and
@@ -32,6 +33,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, dict[
     parser.add_argument("--env", default=None, help="the job's --env (default: the job's)")
     parser.add_argument("--timesteps", type=int, default=None, help="the job's --timesteps (default: the job's)")
     parser.add_argument("--stop-at", default=None, help="the job's --stop-at (default: the job's)")
+    parser.add_argument("--check-episodes", type=int, default=None, help="the job's --check-episodes (default: the job's)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--threshold", type=float, default=-200.0, help="the return the table counts seeds at or above")
     parser.add_argument("--out", type=Path, default=None, help="default: benchmarks/results/main_job_<env>.json")
@@ -41,7 +43,12 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, dict[
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     args, config = parse_args(argv)
     info = {**run_info("benchmarks.main_job", argv), "config": config}  # before the runs: the code they ran
-    chosen = {"--env": args.env, "--timesteps": args.timesteps, "--stop-at": args.stop_at}
+    chosen = {
+        "--env": args.env,
+        "--timesteps": args.timesteps,
+        "--stop-at": args.stop_at,
+        "--check-episodes": args.check_episodes,
+    }
     options = [f"{flag}={value}" for flag, value in chosen.items() if value is not None]
     runs = []
     for seed in args.seeds:

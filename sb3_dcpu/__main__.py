@@ -1,6 +1,7 @@
 """The main job: train DCPU on a task with a progress bar, then evaluate it.
 
 Usage: ``python -m sb3_dcpu [--env Pendulum-v1] [--timesteps 3000] [--stop-at -200] [--seed 0] [--save PATH]``
+(``--help`` lists the rest)
 
 DCPU runs with the zoo entry for the env (``zoo_hyperparams/dcpu.yml``) where there is one,
 on the env made with the entry's ``env_kwargs`` (as rl_zoo3 makes it), and with one torch
@@ -48,15 +49,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--check-freq", type=int, default=500, help="env steps between two checks (default: 500)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    parser.add_argument(
-        "--eval-episodes", type=int, default=10, help="episodes of each check and of the final evaluation (default: 10)"
-    )
+    parser.add_argument("--check-episodes", type=int, default=10, help="episodes of each check (default: 10)")
+    parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation (default: 10)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default: 1, reproducible)")
     parser.add_argument("--save", default=None, help="where to save the trained model (.zip), optional")
     parser.add_argument("--device", default="auto", help="torch device (default: auto)")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity: 1 prints the training logs")
     args = parser.parse_args(argv)
-    for name in ("timesteps", "eval_episodes", "threads", "check_freq"):
+    for name in ("timesteps", "check_episodes", "eval_episodes", "threads", "check_freq"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')}={getattr(args, name)} must be >= 1")
     if args.stop_at.lower() == "none":
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         callback = EvalCallback(
             check_env,
             callback_on_new_best=StopTrainingOnRewardThreshold(args.stop_at),
-            n_eval_episodes=args.eval_episodes,
+            n_eval_episodes=args.check_episodes,
             eval_freq=args.check_freq,
             verbose=0,
         )
@@ -168,6 +168,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "timesteps": args.timesteps,
         "steps": steps,
         "stop_at": args.stop_at,
+        "check_episodes": args.check_episodes,
         "seed": args.seed,
         "hyperparameters": kwargs,
         "hyperparameters_from": source,

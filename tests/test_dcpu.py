@@ -569,13 +569,41 @@ def test_main_entry_point(capsys):
 def test_main_job_stops_at_the_first_check_that_reaches_its_return(capsys, stop_at, steps, said):
     from sb3_dcpu.__main__ import main
 
-    figures = main(["--timesteps", "150", "--check-freq", "50", f"--stop-at={stop_at}", "--eval-episodes", "1"])
+    argv = [
+        "--timesteps",
+        "150",
+        "--check-freq",
+        "50",
+        f"--stop-at={stop_at}",
+        "--check-episodes",
+        "1",
+        "--eval-episodes",
+        "1",
+    ]
+    figures = main(argv)
     out = capsys.readouterr().out
     assert figures["steps"] == steps and f"{steps} env steps in" in out and said in out
     assert figures["stop_at"] == (None if stop_at == "none" else float(stop_at))
 
 
-@pytest.mark.parametrize(("flag", "value"), [("--stop-at", "fast"), ("--check-freq", "0")])
+def test_main_job_checks_on_its_own_number_of_episodes(monkeypatch):
+    import sb3_dcpu.__main__ as job
+
+    episodes = []
+
+    class Recording(job.EvalCallback):
+        def __init__(self, *args, **kwargs):
+            episodes.append(kwargs["n_eval_episodes"])
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(job, "EvalCallback", Recording)
+    evaluated = []
+    monkeypatch.setattr(job, "evaluate_policy", lambda *a, **kw: (evaluated.append(kw["n_eval_episodes"]), (0.0, 0.0))[1])
+    figures = job.main(["--timesteps", "1", "--check-episodes", "3", "--eval-episodes", "2"])
+    assert episodes == [3] and evaluated == [2] and figures["check_episodes"] == 3
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--stop-at", "fast"), ("--check-freq", "0"), ("--check-episodes", "0")])
 def test_main_job_refuses_a_bad_option(capsys, flag, value):
     from sb3_dcpu.__main__ import main
 
