@@ -94,6 +94,17 @@ def make_env(env_id: str) -> gym.Env:
     return gym.make(env_id, **env_kwargs)
 
 
+def episodes_env(env_id: str, episodes: int, seed: int) -> DummyVecEnv:
+    """
+    ``episodes`` copies of the env, each in ``Monitor``, seeded ``seed``, ``seed + 1``, ...: an
+    evaluation of as many episodes runs one on each, side by side, so that the policy acts on
+    all of them in one call a step rather than one call per episode's step.
+    """
+    env = DummyVecEnv([lambda: Monitor(make_env(env_id))] * episodes)
+    env.seed(seed)
+    return env
+
+
 def sac_steps_to(env_id: str, target: float, results: Path = RESULTS) -> str | None:
     """
     How many env steps SAC needed to first reach ``target`` in the benchmark suite's runs on
@@ -131,10 +142,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     model = DCPU("MlpPolicy", make_env(args.env), seed=args.seed, device=args.device, verbose=args.verbose, **kwargs)
     callback: EvalCallback | None = None
     if args.stop_at is not None:
-        check_env = DummyVecEnv([lambda: Monitor(make_env(args.env))])
-        check_env.seed(args.seed + CHECK_SEED_OFFSET)
         callback = EvalCallback(
-            check_env,
+            episodes_env(args.env, args.check_episodes, args.seed + CHECK_SEED_OFFSET),
             callback_on_new_best=StopTrainingOnRewardThreshold(args.stop_at),
             n_eval_episodes=args.check_episodes,
             eval_freq=args.check_freq,
@@ -147,8 +156,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.save:
         model.save(args.save)
         print(f"Saved the model to {args.save}")
-    eval_env = Monitor(make_env(args.env))
-    eval_env.reset(seed=args.seed + EVAL_SEED_OFFSET)
+    eval_env = episodes_env(args.env, args.eval_episodes, args.seed + EVAL_SEED_OFFSET)
     mean_return, std_return = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
     if callback is None:
         stopped = ""

@@ -586,21 +586,28 @@ def test_main_job_stops_at_the_first_check_that_reaches_its_return(capsys, stop_
     assert figures["stop_at"] == (None if stop_at == "none" else float(stop_at))
 
 
-def test_main_job_checks_on_its_own_number_of_episodes(monkeypatch):
+def test_main_job_checks_and_evaluates_its_episodes_side_by_side(monkeypatch):
     import sb3_dcpu.__main__ as job
 
-    episodes = []
+    checks = []
 
     class Recording(job.EvalCallback):
-        def __init__(self, *args, **kwargs):
-            episodes.append(kwargs["n_eval_episodes"])
-            super().__init__(*args, **kwargs)
+        def __init__(self, eval_env, **kwargs):
+            checks.append((eval_env.num_envs, kwargs["n_eval_episodes"]))
+            super().__init__(eval_env, **kwargs)
 
+    def evaluate(model, env, n_eval_episodes, deterministic):
+        evaluated.append((env.num_envs, n_eval_episodes))
+        return 0.0, 0.0
+
+    evaluated: list[tuple[int, int]] = []
     monkeypatch.setattr(job, "EvalCallback", Recording)
-    evaluated = []
-    monkeypatch.setattr(job, "evaluate_policy", lambda *a, **kw: (evaluated.append(kw["n_eval_episodes"]), (0.0, 0.0))[1])
+    monkeypatch.setattr(job, "evaluate_policy", evaluate)
     figures = job.main(["--timesteps", "1", "--check-episodes", "3", "--eval-episodes", "2"])
-    assert episodes == [3] and evaluated == [2] and figures["check_episodes"] == 3
+    assert checks == [(3, 3)] and evaluated == [(2, 2)] and figures["check_episodes"] == 3  # one env an episode
+    env = job.episodes_env("Pendulum-v1", 2, seed=5)
+    assert [type(e).__name__ for e in env.envs] == ["Monitor", "Monitor"]
+    assert not np.allclose(*env.reset())  # each copy starts from its own state
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--stop-at", "fast"), ("--check-freq", "0"), ("--check-episodes", "0")])

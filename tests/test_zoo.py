@@ -167,7 +167,7 @@ def test_the_main_job_makes_its_envs_with_the_entrys_env_kwargs(monkeypatch):
     horizons = []
 
     def evaluate(model, env, **kwargs):
-        horizons.extend([model.get_env().envs[0].spec.max_episode_steps, env.spec.max_episode_steps])
+        horizons.extend([model.get_env().envs[0].spec.max_episode_steps, env.envs[0].spec.max_episode_steps])
         return 0.0, 0.0
 
     monkeypatch.setattr(main_job, "evaluate_policy", evaluate)
