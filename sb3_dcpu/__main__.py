@@ -49,7 +49,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--check-freq", type=int, default=500, help="env steps between two checks (default: 500)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    parser.add_argument("--check-episodes", type=int, default=10, help="episodes of each check (default: 10)")
+    parser.add_argument("--check-episodes", type=int, default=20, help="episodes of each check (default: 20)")
     parser.add_argument("--eval-episodes", type=int, default=10, help="episodes of the final evaluation (default: 10)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default: 1, reproducible)")
     parser.add_argument("--save", default=None, help="where to save the trained model (.zip), optional")

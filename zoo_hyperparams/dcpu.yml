@@ -23,11 +23,12 @@
 # per step, half the iterations' rollouts and line searches): 9 of 10 main-job seeds at -200 in 65 [58-79] s a job, against 7 of 10
 # in 79 [73-91] s at the entry of before, the coefficient from 0.1 alone 9 of 10 in 83 [78-87] s (`main_job_screen_*`: one
 # after another on one core beside a Walker2d run on the other); 500 random steps, not 250: 7 of 10 in 73 [61-82] s.
-# The main job at this entry, stopping at its first 10-episode check at -200 (every 500 steps, 3,000 at most): 19 of 20 seeds
-# at -200 after 1,500 [1,000-3,000] steps, 40 [22-80] s a job (seed 8's check passed at 1,000 steps, 10 other episodes gave
-# -447), the code before the stacked SAC updates 20 of 20 after 1,500 [1,500-2,500] in 42 [38-78] s, one core each side by side
-# (`main_job_Pendulum-v1`, `main_job_before_stacks_side_by_side`); trained for 2,000 steps with no check, 17 of 20 (seeds 4, 11
-# and 16 spin the pendulum) in 50 [40-60] s (`main_job_no_check_2000_steps`: one core, beside a SAC run).
+# The main job at this entry, stopping at its first 20-episode check at -200 (every 500 steps, 3,000 at most): 20 of 20 seeds
+# at -200 after 1,500 [1,000-2,500] steps, 42 [20-75] s a job; with 10-episode checks, side by side, 20 of 20 in 42 [20-77] s
+# (`main_job_Pendulum-v1`, `main_job_check_10_episodes_side_by_side`; with one episode at a time instead of side by side, a
+# 10-episode check let seed 8 stop at 1,000 steps with a policy that scored -447 on 10 other episodes: `main_job_stacks_side_by_side`,
+# beside `main_job_before_stacks_side_by_side`); trained for 2,000 steps with no check, 17 of 20 (seeds 4, 11 and 16 spin the
+# pendulum) in 50 [40-60] s (`main_job_no_check_2000_steps`: one core, beside a SAC run).
 # Half of each batch real, not a tenth (`real_ratio=0.5`): 8 of 10 in 64 [60-74] s beside a Walker2d run (`main_job_screen_real_ratio`).
 Pendulum-v1:
   n_timesteps: 5000
