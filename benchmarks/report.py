@@ -305,7 +305,9 @@ def main_job_table(result: dict[str, Any]) -> str:
     stop_at = runs[0].get("stop_at")
     budget = f"{result['timesteps']:,} env steps"
     if stop_at is not None:
-        budget = f"at most {budget}, stopping at a check ≥ {stop_at:g}"
+        # Older jobs recorded no check size: they checked on 10 episodes, one at a time.
+        check = f"{runs[0].get('check_episodes', 10)}-episode check"
+        budget = f"at most {budget}, stopping at a {check} ≥ {stop_at:g}"
     # Older results did not record the load or the hyperparameters: their cells say so.
     loads = [run["load_average"] for run in runs if "load_average" in run]
     load = _median_range(loads, "{:.1f}") if len(loads) == len(runs) else "not recorded"

@@ -486,7 +486,7 @@ def test_main_job_benchmark_runs_the_job_per_seed_and_counts_the_seeds_at_the_th
     entry = job_hyperparameters("Pendulum-v1")[0]
     assert all(run["hyperparameters"] == entry for run in result["runs"])
     table = report.report(tmp_path)
-    assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, at most 60 env steps, stopping at a check ≥ -200" in table
+    assert "**The main job** (`python -m sb3_dcpu`, Pendulum-v1, at most 60 env steps, stopping at a 20-episode check ≥ -200" in table
     assert "| 0 1 | 100 [100–100] |" in table and "| 2 of 2 |" in table  # no check: each to its 50-step iteration's end
     assert f"Hyperparameters (its zoo entry): `policy_kwargs={entry['policy_kwargs']!r}`" in table
     assert "| 0.9 [0.2–1.5] |" in table  # the load averages' median and range
