@@ -420,16 +420,16 @@ def test_handed_on_policies_stay_inside_and_bind_on_a_fixed_seed_run(tiny_kwargs
     from sb3_dcpu import DCPU
 
     kwargs = {**tiny_kwargs, "gradient_steps": 20, "inner_kwargs": tiny_inner_kwargs[inner_optimizer]}
-    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer=inner_optimizer, eta1=0.003, eta2=0.003, **kwargs)
+    model = DCPU("MlpPolicy", "Pendulum-v1", seed=0, inner_optimizer=inner_optimizer, eta1=0.001, eta2=0.001, **kwargs)
     records = record_handed_on(model)
     model.learn(400)
     for name in ("local", "conservative"):
         rows = records[name]
-        assert len(rows) == 14 and all(row["eta"] == 0.003 for row in rows)
-        assert all(row["kl"] <= 0.003 * (1 + 1e-6) for row in rows)
+        assert len(rows) == 14 and all(row["eta"] == 0.001 for row in rows)
+        assert all(row["kl"] <= 0.001 * (1 + 1e-6) for row in rows)
         active = [row for row in rows if row["active"]]
         assert len(active) >= 3  # the run exercises the bound
         # The bisection ends on the boundary, unless the acceptance rule then cut a step that
         # lowered the surrogate (the benchmark counts how often that happens).
-        assert all(row["kl"] >= 0.9 * 0.003 for row in active if row["acceptance_steps"] == 0)
+        assert all(row["kl"] >= 0.9 * 0.001 for row in active if row["acceptance_steps"] == 0)
         assert sum(row["acceptance_steps"] == 0 for row in active) >= 3
