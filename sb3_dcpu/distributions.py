@@ -46,9 +46,6 @@ def sample_squashed(mean: th.Tensor, log_std: th.Tensor, dims: int | None = None
     """
     noise = th.randn_like(mean)
     actions = th.tanh(mean + log_std.exp() * noise)
-    if dims is not None:
-        noise, log_std, squashed = noise[..., :dims], log_std[..., :dims], actions[..., :dims]
-    else:
-        squashed = actions
+    noise, log_std, squashed = (x[..., :dims] for x in (noise, log_std, actions))
     gaussian = (-0.5 * noise**2 - log_std).sum(dim=-1) - 0.5 * math.log(2 * math.pi) * noise.shape[-1]
     return actions, gaussian - th.log(1 - squashed**2 + 1e-6).sum(dim=-1)
